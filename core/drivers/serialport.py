@@ -1,0 +1,21 @@
+"""Opening a serial port by path or pyserial URL, as named in the core's configuration."""
+
+from __future__ import annotations
+
+import serial
+
+
+class PortError(OSError):
+    """A configured port could not be opened; names the configuration key."""
+
+
+def open_port(url: str, baudrate: int, *, key: str = "port", timeout: float = 0.05) -> serial.SerialBase:
+    """Open `url` (a device path, or any pyserial URL such as socket://127.0.0.1:10940) in raw 8N1.
+
+    The timeout bounds each read so a driver's loop can notice a silent device.
+    """
+    try:
+        port = serial.serial_for_url(url, baudrate=baudrate, timeout=timeout, write_timeout=1.0)
+    except (serial.SerialException, ValueError) as exc:
+        raise PortError(f"{key} = {url!r}: cannot open: {exc}") from exc
+    return port

@@ -1,0 +1,76 @@
+"""Virtual serial ports: pty pairs in raw mode. The emulator holds the master, the core opens the slave."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import termios
+import tty
+from pathlib import Path
+
+
+class PtyPort:
+    """One pty pair. `slave_path` is what a host opens as its serial port.
+
+    The harness keeps its own handle on the slave open so the master never sees EIO while no host is
+    attached; output written then waits in the kernel's buffer like bytes in a UART's FIFO.
+    """
+
+    def __init__(self, link: str | Path | None = None) -> None:
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave, termios.TCSANOW)
+        attrs = termios.tcgetattr(self._slave)
+        attrs[3] &= ~termios.ECHO
+        termios.tcsetattr(self._slave, termios.TCSANOW, attrs)
+        os.set_blocking(self.master, False)
+        self.slave_path = os.ttyname(self._slave)
+        self.link: Path | None = None
+        self.tx_dropped = 0  # bytes the device sent that no host read in time (overrun)
+        if link is not None:
+            self.make_link(link)
+
+    def make_link(self, link: str | Path) -> None:
+        p = Path(link)
+        if p.is_symlink() or p.exists():
+            p.unlink()
+        p.symlink_to(self.slave_path)
+        self.link = p
+
+    def fileno(self) -> int:
+        return self.master
+
+    def read(self, limit: int = 65536) -> bytes:
+        """Whatever the host has sent so far (never blocks)."""
+        try:
+            return os.read(self.master, limit)
+        except BlockingIOError:
+            return b""
+        except OSError as exc:
+            if exc.errno == errno.EIO:
+                return b""
+            raise
+
+    def write(self, data: bytes) -> int:
+        """Send without blocking; what the pty cannot take now is lost and counted, as on a real line."""
+        try:
+            n = os.write(self.master, data)
+        except BlockingIOError:
+            n = 0
+        self.tx_dropped += len(data) - n
+        return n
+
+    def close(self) -> None:
+        if self.link is not None:
+            with contextlib.suppress(FileNotFoundError):
+                self.link.unlink()
+            self.link = None
+        for fd in (self.master, self._slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __enter__(self) -> PtyPort:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

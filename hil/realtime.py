@@ -1,0 +1,44 @@
+"""Real-time runner: one serial emulator on one byte transport, paced by the wall clock (benches)."""
+
+from __future__ import annotations
+
+import select
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from firmware_emulators.serial_device import SerialDevice
+
+
+class ByteTransport(Protocol):
+    def fileno(self) -> int: ...
+    def read(self, limit: int = 65536) -> bytes: ...
+    def write(self, data: bytes) -> int: ...
+
+
+def run_serial_realtime(
+    device: SerialDevice[Any],
+    transport: ByteTransport,
+    truth: Callable[[float], Any],
+    stop: threading.Event,
+    *,
+    max_wait: float = 0.002,
+    clock: Callable[[], float] = time.monotonic,
+) -> None:
+    """Step `device` in wall time until `stop` is set: host bytes in, emissions out at their due time.
+
+    `truth(t)` gives the scripted physical state at harness time t (seconds since start). The wait is
+    bounded by `max_wait` so answers to commands go out within that of the command's arrival.
+    """
+    t0 = clock()
+    while not stop.is_set():
+        now = clock() - t0
+        due = device.next_event()
+        wait = max_wait if due is None else min(max_wait, max(0.0, due - now))
+        ready, _, _ = select.select([transport.fileno()], [], [], wait)
+        rx = transport.read() if ready else b""
+        now = clock() - t0
+        device.set_truth(truth(now))
+        for emission in device.step(now, rx):
+            transport.write(emission.data)
