@@ -111,7 +111,8 @@ class Section:
             raise self.error(name, f"{value!r} is not one of {', '.join(choices)}")
         return value
 
-    def numbers(self, name: str, length: int | None = None, default: list[float] | None = None) -> list[float]:
+    def numbers(self, name: str, length: int | None = None,
+                default: list[float] | None = None) -> list[float]:
         value = self.raw(name, ... if default is None else default)
         if not isinstance(value, list) or not all(
             isinstance(v, int | float) and not isinstance(v, bool) for v in value
