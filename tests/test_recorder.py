@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from conftest import project_env
+from conftest import ROOT, project_env
 from hil.recorder import Recorder, recover
 
 
@@ -29,6 +29,13 @@ def messages(path: Path, topic_prefix: str = ""):
         return [(ch.topic, ch.message_encoding, m.log_time, m.data)
                 for _s, ch, m in make_reader(f).iter_messages(log_time_order=True)
                 if ch.topic.startswith(topic_prefix)]
+
+
+def independent_summary(path: Path) -> dict:
+    """The TypeScript MCAP implementation's view of a file (ci/mcap-js, installed by ci/setup.sh)."""
+    out = subprocess.run(["node", str(ROOT / "ci" / "mcap-js" / "summary.mjs"), str(path)],
+                         capture_output=True, text=True, timeout=60, check=True)
+    return json.loads(out.stdout)
 
 
 def test_every_record_type_reads_back(tmp_path: Path) -> None:
@@ -66,6 +73,14 @@ def test_every_record_type_reads_back(tmp_path: Path) -> None:
     assert base64.b64decode(js["/serial/mti/host_to_device"]["data"]) == b"\xfa\xff\x30\x00\xd1"
     assert js["/can/can0"]["arbitration_id"] == 0x181 and js["/can/can0"]["wire_time"] == 75e-6
     assert js["/core/outputs"]["O_D"] == 0.81
+    ts = independent_summary(path)
+    assert ts["profile"] == "lead-hil"
+    assert {t: v["count"] for t, v in ts["topics"].items()} == {
+        t: 1 for t in ["/serial/mti/device_to_host", "/serial/mti/host_to_device", "/can/can0",
+                       "/core/outputs", "/kinect/depth", "/laser/scan", "/tf", "/truth/robot"]}
+    assert ts["topics"]["/kinect/depth"]["schema"] == "foxglove.RawImage"
+    assert ts["topics"]["/laser/scan"]["schema"] == "foxglove.LaserScan"
+    assert (ts["first_log_time"], ts["last_log_time"]) == ("10000000", "50000000")
 
 
 def test_bad_direction_is_refused(tmp_path: Path) -> None:
@@ -125,5 +140,6 @@ def test_a_run_killed_outright_is_recovered(tmp_path: Path) -> None:
     assert saved >= 4900  # at most the last small chunk is lost
     got = messages(fixed)
     assert len(got) == saved
+    assert independent_summary(fixed)["topics"]["/serial/encoders/device_to_host"]["count"] == saved
     assert [t for _, _, t, _ in got] == [i * 1_000_000 for i in range(saved)]
     assert os.path.getsize(fixed) > 0
