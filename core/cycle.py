@@ -1,0 +1,75 @@
+"""When may control cycle k run? When every active stream is complete up to the cycle's time T_k.
+
+A stream of period P whose newest sample is stamped t will send nothing stamped before t + P(1 - m):
+it is complete up to there. The margin m covers device clock jitter. Cycle k takes the samples stamped
+before T_k, so it never depends on which of two ports delivered first — the rule that makes lockstep runs
+reproducible, and costs the robot no more than the transport's own latency. A stream that has been
+declared lost no longer holds cycles back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass
+class _Stream:
+    period: float
+    newest: float = -math.inf
+    lost: bool = False
+
+
+class CycleGate:
+    def __init__(self, period: float, first: float, *, margin: float = 0.25) -> None:
+        if not period > 0:
+            raise ValueError("the cycle period must be positive")
+        if not 0.0 <= margin < 1.0:
+            raise ValueError("the margin must be in [0, 1)")
+        self.period = period
+        self.margin = margin
+        self._k = 0
+        self._first = first
+        self._streams: dict[str, _Stream] = {}
+
+    @property
+    def due(self) -> float:
+        """T_k of the next cycle (computed from k, so it never accumulates rounding)."""
+        return self._first + self._k * self.period
+
+    def add_stream(self, name: str, period: float) -> None:
+        if not period > 0:
+            raise ValueError(f"stream {name}: the period must be positive")
+        self._streams[name] = _Stream(period)
+
+    def observe(self, name: str, t: float) -> None:
+        """A sample of `name` stamped t (master time) has arrived; it revives a lost stream."""
+        s = self._streams[name]
+        s.newest = max(s.newest, t)
+        s.lost = False
+
+    def set_lost(self, name: str) -> None:
+        self._streams[name].lost = True
+
+    def complete_until(self, name: str) -> float:
+        s = self._streams[name]
+        return s.newest + s.period * (1.0 - self.margin)
+
+    def waiting_on(self) -> list[str]:
+        """The active streams that still hold the next cycle back."""
+        due = self.due
+        return [n for n, s in self._streams.items() if not s.lost and self.complete_until(n) < due]
+
+    def ready(self) -> bool:
+        return not self.waiting_on()
+
+    def advance(self) -> float:
+        """Start the due cycle: returns its T_k and moves on to the next one."""
+        t = self.due
+        self._k += 1
+        return t
+
+    def skip_to(self, t: float) -> None:
+        """Skip cycles wholly in the past of t (after a stall), keeping the cycle grid."""
+        k = math.floor((t - self._first) / self.period)
+        self._k = max(self._k, k)

@@ -1,0 +1,107 @@
+"""The cycle gate: cycle k sees exactly the samples stamped before T_k, whatever the arrival order."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from core.cycle import CycleGate
+
+
+def test_waits_for_the_sample_that_completes_a_stream() -> None:
+    gate = CycleGate(0.02, first=0.02)
+    gate.add_stream("imu", 0.01)
+    gate.add_stream("encoders", 0.004)
+    gate.observe("imu", 0.010)
+    gate.observe("encoders", 0.016)
+    assert gate.waiting_on() == ["imu", "encoders"]  # imu at 0.020 and encoders at 0.020 may follow
+    gate.observe("encoders", 0.020)
+    assert gate.waiting_on() == ["imu"]
+    gate.observe("imu", 0.020)
+    assert gate.ready()
+    assert gate.advance() == pytest.approx(0.02)
+    assert gate.due == pytest.approx(0.04)
+
+
+def test_a_lost_stream_no_longer_holds_cycles_and_revives() -> None:
+    gate = CycleGate(0.02, first=0.02)
+    gate.add_stream("imu", 0.01)
+    gate.add_stream("kinect", 1 / 30)
+    gate.observe("imu", 0.02)
+    assert gate.waiting_on() == ["kinect"]
+    gate.set_lost("kinect")
+    assert gate.ready()
+    gate.observe("kinect", -0.02)  # a sample again: active, and complete only up to 0.005
+    assert gate.waiting_on() == ["kinect"]
+
+
+def test_skip_keeps_the_grid() -> None:
+    gate = CycleGate(0.02, first=0.0)
+    gate.skip_to(0.105)
+    assert gate.due == pytest.approx(0.10)
+    gate.skip_to(0.01)  # never goes back
+    assert gate.due == pytest.approx(0.10)
+
+
+def test_bad_periods_are_refused() -> None:
+    with pytest.raises(ValueError):
+        CycleGate(0.0, first=0.0)
+    gate = CycleGate(0.02, first=0.0)
+    with pytest.raises(ValueError, match="imu"):
+        gate.add_stream("imu", -1.0)
+
+
+periods = {"imu": 0.01, "encoders": 0.004, "kinect": 1 / 30, "laser": 0.025}
+
+
+@st.composite
+def schedules(draw):
+    """Each stream's samples on its own clock (phase, +-10 % jitter), interleaved in a random order that
+    keeps each stream's own order — as ports deliver them."""
+    per_stream = {}
+    for name, p in periods.items():
+        t = draw(st.floats(0, p))
+        ts = []
+        while t < 0.5:
+            ts.append(t)
+            t += p * draw(st.floats(0.9, 1.1))
+        per_stream[name] = ts
+    order = draw(st.permutations([n for n, ts in per_stream.items() for _ in ts]))
+    cursors = dict.fromkeys(per_stream, 0)
+    arrivals = []
+    for name in order:
+        arrivals.append((name, per_stream[name][cursors[name]]))
+        cursors[name] += 1
+    return arrivals
+
+
+def run(arrivals):
+    """Feed samples in arrival order; at each cycle record which samples the cycle saw."""
+    gate = CycleGate(0.02, first=0.02)
+    for name, p in periods.items():
+        gate.add_stream(name, p)
+    seen: list[tuple[str, float]] = []
+    cycles = []
+    for name, t in arrivals:
+        seen.append((name, t))
+        gate.observe(name, t)
+        while gate.ready() and gate.due < 0.45:
+            tk = gate.advance()
+            cycles.append((tk, sorted(s for s in seen if s[1] < tk)))
+    return cycles
+
+
+@settings(max_examples=60, deadline=None)
+@given(schedules(), st.randoms())
+def test_cycles_see_the_same_samples_whatever_the_interleaving(arrivals, rnd) -> None:
+    # another interleaving of the same per-stream sequences: a stable shuffle by stream
+    streams = {n: [a for a in arrivals if a[0] == n] for n in periods}
+    other = []
+    while any(streams.values()):
+        name = rnd.choice([n for n, v in streams.items() if v])
+        other.append(streams[name].pop(0))
+    a, b = run(arrivals), run(other)
+    assert a == b
+    for tk, samples in a:  # and each cycle saw every sample stamped before it
+        assert samples == sorted(s for s in arrivals if s[1] < tk)
