@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import serial
+
+
+class SerialLike(Protocol):
+    """What a driver needs of its port: pyserial's Serial and every serial_for_url port provide it."""
+
+    @property
+    def in_waiting(self) -> int: ...
+    def read(self, size: int = 1) -> bytes: ...
+    def write(self, data: bytes, /) -> int | None: ...
+    def close(self) -> None: ...
 
 
 class PortError(OSError):
