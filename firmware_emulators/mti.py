@@ -35,6 +35,7 @@ __all__ = ["MODELS", "ImuTruth", "MtiEmulator", "MtiModel"]
 
 TICK_HZ = 10_000  # SampleTimeFine
 WAKEUP_WINDOW = 0.5  # s for the host to answer WakeUp before the device starts measuring
+TX_BUFFER = 512  # bytes of UART transmit buffer (UNVERIFIED); data that does not fit is dropped
 BOOT_TIME = 0.1  # s from power-up or Reset to WakeUp (UNVERIFIED; the manuals give no figure)
 
 
@@ -108,6 +109,7 @@ class MtiEmulator:
         self.truth = AT_REST
         self.rx = xbus.XbusDecoder()
         self.power_on = power_on
+        self.tx_overflow = 0  # data messages lost because the baud rate could not carry them
         self._reboot(power_on)
 
     # ------------------------------------------------------------------ SerialDevice
@@ -153,8 +155,10 @@ class MtiEmulator:
         while self.state == "measurement" and self._sample_time(self._n) <= t:
             ts = self._sample_time(self._n)
             frame = self._sample(ts)
-            if frame:
+            if frame and self._line_free - ts <= TX_BUFFER * 10 / self.baudrate:
                 self._send(ts, frame, out)
+            elif frame:
+                self.tx_overflow += 1  # the UART buffer is full: the sample is lost, its counter shows it
             self._n += 1
 
     def _send(self, t: float, frame: bytes, out: list[Emission]) -> None:

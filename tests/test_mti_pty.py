@@ -1,0 +1,67 @@
+"""`lead-hil emulate mti` in its own process, the core's MTi driver in this one, over a real pty."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import lead_hil, project_env
+
+from core.drivers.mti import MtiDriver
+from core.protocols import xbus
+from hil.emulate.mti import swaying_hand
+
+
+@contextmanager
+def emulator(*args: str) -> Iterator[str]:
+    """Start `lead-hil emulate ARGS`, wait for its banner; yields the banner."""
+    proc = subprocess.Popen(lead_hil("emulate", *args), env=project_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        banner = proc.stdout.readline()
+        assert "emulator on /dev/pts/" in banner, proc.stderr.read() if proc.stderr else ""
+        yield banner
+    finally:
+        proc.terminate()
+        assert proc.wait(timeout=10) == 0
+
+
+def angle_between(q1: tuple[float, ...], q2: tuple[float, ...]) -> float:
+    return 2 * math.acos(min(1.0, abs(float(np.dot(q1, q2)))))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("model", "mtdata2"), [("mti-300", True), ("mti-1g", False)])
+def test_driver_configures_and_streams_from_the_emulator(tmp_path: Path, model: str, mtdata2: bool) -> None:
+    link = tmp_path / "ttyMTI"
+    with emulator("mti", "--model", model, "--link", str(link)):
+        drv = MtiDriver.open(str(link))
+        try:
+            drv.port.write(b"\x00\xfa\xff\x10\x05junk" + xbus.encode(0x30)[:-1] + b"\x00")  # noise first
+            info = drv.configure()
+            samples: list = []
+            for _ in range(400):
+                samples += drv.read()
+                if len(samples) >= 150:
+                    break
+        finally:
+            drv.close()
+    assert info.mtdata2 is mtdata2 and info.rate_hz == pytest.approx(100.0)
+    assert info.product_code.startswith("MTi-") and info.device_id
+    assert len(samples) >= 150
+    assert drv.stats.gaps == 0 and drv.stats.malformed == 0 and drv.decoder.stats.bad_checksum == 0
+    # emitted rate in sample time: exactly 10 ms of device clock per counter step
+    t = np.array([s.t for s in samples])
+    c = np.array([s.counter for s in samples])
+    assert np.allclose(np.diff(t), 0.01) and set(np.diff(c)) == {1}
+    # the data is the scripted truth at the sample's device time (device clock = emulator start)
+    errors = [angle_between(s.q, swaying_hand(s.t).orientation) for s in samples]
+    assert max(errors) < math.radians(3.0)
+    g = np.array([s.acc for s in samples]).mean(axis=0)
+    assert np.linalg.norm(g) == pytest.approx(9.81, rel=0.02)
