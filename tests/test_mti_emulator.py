@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import struct
 
@@ -148,8 +149,9 @@ def test_per_item_frequencies_in_sample_time(ppm: float) -> None:
 
 def test_emissions_never_overlap_on_the_line() -> None:
     emu = configured("mti-300")
-    cfg = [(x, 400) for x in (DataId.PACKET_COUNTER, DataId.QUATERNION | Fmt.FLOAT64, DataId.ROTATION_MATRIX | Fmt.FLOAT64,
-                              DataId.ACCELERATION, DataId.RATE_OF_TURN, DataId.MAGNETIC_FIELD)]
+    cfg = [(x, 400) for x in (DataId.PACKET_COUNTER, DataId.QUATERNION | Fmt.FLOAT64,
+                              DataId.ROTATION_MATRIX | Fmt.FLOAT64, DataId.ACCELERATION,
+                              DataId.RATE_OF_TURN, DataId.MAGNETIC_FIELD)]
     ask(emu, 0.3, Mid.OUTPUT_CONFIGURATION, xbus.encode_output_configuration(cfg))
     ask(emu, 0.4, Mid.GOTO_MEASUREMENT)
     got = run(emu, 0.41, 1.41)
@@ -201,7 +203,8 @@ def test_sensor_model_noise_bias_saturation_and_drift() -> None:
     # heading drifts; roll and pitch do not
     yaw = [2 * math.atan2(r.q[3], r.q[0]) for r in readings]
     assert abs(np.mean(yaw[-100:])) > abs(np.mean(yaw[:100]))
-    assert abs(np.mean(yaw[-100:])) == pytest.approx(MTI_300.heading_drift * 20, abs=5 * MTI_300.heading_walk * 4.5)
+    walk_5_sigma = 5 * MTI_300.heading_walk * math.sqrt(20.0)
+    assert abs(np.mean(yaw[-100:])) == pytest.approx(MTI_300.heading_drift * 20, abs=walk_5_sigma)
     spin = model.sample(20.01, ImuTruth((0, 0, 9.81), (0, 0, 20.0), (1, 0, 0, 0)))
     assert spin.gyr[2] == pytest.approx(MTI_300.gyr_range, rel=1e-3) and spin.clipped[5]
     assert readings[0].orientation_valid is False and readings[-1].orientation_valid
@@ -221,5 +224,5 @@ def test_driver_counts_gaps_and_survives_corruption() -> None:
     assert len(samples) == 96
     assert drv.stats.gaps == 2 and drv.stats.missed == 4  # the lost three, and the corrupted one
     assert drv.decoder.stats.bad_checksum == 1 and drv.decoder.stats.dropped_bytes >= 10
-    assert all(b.t - a.t == pytest.approx(0.01) for a, b in zip(samples, samples[1:], strict=False)
+    assert all(b.t - a.t == pytest.approx(0.01) for a, b in itertools.pairwise(samples)
                if b.counter == a.counter + 1)

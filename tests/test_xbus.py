@@ -47,10 +47,11 @@ def test_golden_mtdata2_items() -> None:
     assert xbus.encode_item(DataId.QUATERNION, (1.0, 0.0, 0.0, 0.0)) == bytes.fromhex(
         "20 10 10 3F800000 00000000 00000000 00000000")
     # fp12.20: 1.0 -> 0x00100000; fp16.32: 4-byte fraction, then a signed 2-byte integer part
-    assert xbus.encode_item(DataId.TEMPERATURE | Fmt.FP1220, (1.0,)) == bytes.fromhex("08 11 04 00100000")
-    assert xbus.encode_item(DataId.TEMPERATURE | Fmt.FP1632, (1.5,)) == bytes.fromhex("08 12 06 80000000 0001")
-    assert xbus.encode_item(DataId.TEMPERATURE | Fmt.FP1632, (-0.5,)) == bytes.fromhex("08 12 06 80000000 FFFF")
-    assert xbus.encode_item(DataId.TEMPERATURE | Fmt.FLOAT64, (1.0,)) == bytes.fromhex("08 13 08 3FF0000000000000")
+    temp = DataId.TEMPERATURE
+    assert xbus.encode_item(temp | Fmt.FP1220, (1.0,)) == bytes.fromhex("08 11 04 00100000")
+    assert xbus.encode_item(temp | Fmt.FP1632, (1.5,)) == bytes.fromhex("08 12 06 80000000 0001")
+    assert xbus.encode_item(temp | Fmt.FP1632, (-0.5,)) == bytes.fromhex("08 12 06 80000000 FFFF")
+    assert xbus.encode_item(temp | Fmt.FLOAT64, (1.0,)) == bytes.fromhex("08 13 08 3FF0000000000000")
     assert xbus.decode_mtdata2(bytes.fromhex("08 12 06 80000000 FFFF 10 20 02 0007")) == {
         0x0812: (-0.5,), 0x1020: 7}
 
@@ -72,7 +73,8 @@ def test_legacy_layout_sizes() -> None:
     """MT0100P: quaternion + sample counter (the default) is 18 bytes; acc/gyr/mag add 36, status 1."""
     assert xbus.LegacyLayout(xbus.OutputMode.ORIENTATION, 1).size == 18
     assert xbus.LegacyLayout(0x0806, 1).size == 55
-    assert xbus.LegacyLayout(0x0806, 1 | xbus.OutputSettings.NO_MAG | xbus.OutputSettings.MATRIX).size == 4 * 15 + 3
+    matrix_no_mag = 1 | xbus.OutputSettings.NO_MAG | xbus.OutputSettings.MATRIX
+    assert xbus.LegacyLayout(0x0806, matrix_no_mag).size == 4 * 15 + 3
     with pytest.raises(xbus.XbusError):
         xbus.LegacyLayout(0x4000, 1)  # raw mode is not implemented
 
@@ -109,7 +111,8 @@ clean_payload = st.binary(min_size=1, max_size=200).map(lambda b: b.replace(b"\x
 
 
 @given(st.lists(clean_payload, min_size=1, max_size=5), st.data())
-def test_a_corrupted_frame_is_counted_and_the_others_survive(payloads: list[bytes], data: st.DataObject) -> None:
+def test_a_corrupted_frame_is_counted_and_the_others_survive(payloads: list[bytes],
+                                                             data: st.DataObject) -> None:
     msgs = [xbus.Message(Mid.MTDATA2, p) for p in payloads]
     frames = [bytearray(xbus.encode(m)) for m in msgs]
     i = data.draw(st.integers(0, len(frames) - 1))
@@ -130,7 +133,8 @@ def test_decoder_accounts_for_every_byte_of_anything(junk: bytes) -> None:
 
 
 reals = st.floats(-1000, 1000, allow_nan=False)
-REAL_IDS = [DataId.QUATERNION, DataId.ACCELERATION, DataId.ROTATION_MATRIX, DataId.TEMPERATURE, DataId.DELTA_Q]
+REAL_IDS = [DataId.QUATERNION, DataId.ACCELERATION, DataId.ROTATION_MATRIX, DataId.TEMPERATURE,
+            DataId.DELTA_Q]
 TOLERANCE = {Fmt.FLOAT32: 1e-4, Fmt.FP1220: 2.0 ** -20, Fmt.FP1632: 2.0 ** -32, Fmt.FLOAT64: 0.0}
 
 
