@@ -1,0 +1,182 @@
+"""Host driver for the MAE2 capture board: pulse widths -> 12-bit positions -> joint angles.
+
+`configure()` identifies the board (protocol version, channel count) and sets the sample rate.
+`read()` never raises: it resynchronises, timestamps each sample with the board clock, counts sequence
+gaps, flags invalid and stale channels, and turns the press counters into button edges that survive
+lost frames.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import serial
+
+from core.description import DhJoint
+from core.drivers.serialport import SerialLike, open_port
+from core.protocols import encoder_board as eb
+
+RESOLUTION = 4096
+
+
+def position_from_pwm(t_on: float, t_off: float) -> int:
+    """The MAE3/AS5145 12-bit decode: x = t_on*4098/(t_on+t_off) - 1; x <= 4094 is the position,
+    x = 4096 (t_off of one clock) means 4095. Rounded to the nearest count; 4095 itself is never sent,
+    so anything above 4094.5 is read as 4095."""
+    x = t_on * 4098.0 / (t_on + t_off) - 1.0
+    return min(RESOLUTION - 1, max(0, round(x)))
+
+
+def raw_angle(p: int) -> float:
+    """Shaft angle (rad) of position p: the centre of its count, since the encoder truncates."""
+    return (p + 0.5) * 2.0 * math.pi / RESOLUTION
+
+
+class BoardError(RuntimeError):
+    """The board refused the configuration or is not one this driver speaks to (configure() only)."""
+
+
+@dataclass(frozen=True)
+class EncoderSample:
+    t: float  # board time (s) since its power-up
+    seq: int  # unwrapped sequence number
+    position: tuple[int | None, ...]  # 0..4095, None where the channel is invalid
+    theta: tuple[float, ...]  # joint angles (rad) from the robot description; NaN where not usable
+    ok: tuple[bool, ...]  # valid and fresh
+    stale: tuple[bool, ...]  # valid but older than the driver's limit
+    start: bool
+    trim: bool
+    start_presses: int  # presses since the previous sample (the board counts them, mod 16)
+    trim_presses: int
+
+
+@dataclass
+class BoardStats:
+    samples: int = 0
+    gaps: int = 0
+    missed: int = 0
+    invalid: list[int] = field(default_factory=lambda: [0] * eb.CHANNELS)  # per channel
+    stale: list[int] = field(default_factory=lambda: [0] * eb.CHANNELS)
+    malformed: int = 0
+    unknown_version: int = 0
+    unexpected: int = 0
+    rejected: int = 0  # commands the board answered with a non-OK status
+    port_errors: int = 0
+
+
+class EncoderBoardDriver:
+    def __init__(self, port: SerialLike, joints: Sequence[DhJoint], *, rate_hz: int = eb.DEFAULT_RATE,
+                 stale_after: float = 0.010, idle_reads: int = 20) -> None:
+        """`stale_after` (s): a channel whose last complete PWM period is older is flagged stale (the
+        MAE2 period is 3.7-4.6 ms, so 10 ms means at least one period was lost)."""
+        if len(joints) != eb.CHANNELS:
+            raise ValueError(f"the board reads {eb.CHANNELS} encoders, {len(joints)} joints given")
+        self.port = port
+        self.joints = tuple(joints)
+        self.rate_hz = rate_hz
+        self.stale_ticks = stale_after / eb.AGE_UNIT
+        self.idle_reads = idle_reads
+        self.decoder = eb.FrameDecoder()
+        self.stats = BoardStats()
+        self.identity: eb.Identity | None = None
+        self._seq: int | None = None
+        self._seq_total = 0
+        self._time: int | None = None
+        self._time_total = 0
+        self._presses: int | None = None
+
+    @classmethod
+    def open(cls, url: str, joints: Sequence[DhJoint], baudrate: int = eb.BAUDRATE,
+             **kw: float) -> EncoderBoardDriver:
+        return cls(open_port(url, baudrate, key="encoders.port"), joints, **kw)  # type: ignore[arg-type]
+
+    def close(self) -> None:
+        self.port.close()
+
+    def _await(self, request: bytes, want: int) -> eb.Frame:
+        self.port.write(request)
+        idle = 0
+        while idle < self.idle_reads:
+            chunk = self.port.read(max(1, self.port.in_waiting))
+            idle = 0 if chunk else idle + 1
+            for frame in self.decoder.feed(chunk):
+                if frame.type == want and frame.version == eb.VERSION:
+                    return frame
+        raise BoardError(f"no answer of type {want:#04x} from the encoder board")
+
+    def configure(self) -> eb.Identity:
+        try:
+            ident = eb.decode_identity(self._await(eb.encode_identify(), eb.Type.IDENTITY).payload)
+        except eb.ProtocolError as exc:
+            raise BoardError(str(exc)) from exc
+        if ident.protocol != eb.VERSION or ident.channels != eb.CHANNELS:
+            raise BoardError(f"board speaks protocol {ident.protocol} with {ident.channels} channels; "
+                             f"this driver needs protocol {eb.VERSION} with {eb.CHANNELS}")
+        reply = eb.decode_reply(self._await(eb.encode_set_rate(self.rate_hz), eb.Type.REPLY).payload)
+        if reply.command != eb.Type.SET_RATE or reply.status != eb.Status.OK:
+            raise BoardError(f"SET_RATE {self.rate_hz} Hz refused with status {reply.status}")
+        self.identity = ident
+        self._seq = self._time = self._presses = None
+        return ident
+
+    def read(self) -> list[EncoderSample]:
+        try:
+            chunk = self.port.read(max(1, self.port.in_waiting))
+        except (serial.SerialException, OSError):
+            self.stats.port_errors += 1
+            return []
+        return self.feed(chunk)
+
+    def feed(self, chunk: bytes) -> list[EncoderSample]:
+        out = []
+        for frame in self.decoder.feed(chunk):
+            if frame.version != eb.VERSION:
+                self.stats.unknown_version += 1
+            elif frame.type == eb.Type.SAMPLE:
+                try:
+                    out.append(self._convert(eb.decode_sample(frame.payload)))
+                except eb.ProtocolError:
+                    self.stats.malformed += 1
+            elif frame.type == eb.Type.REPLY and frame.payload[1:2] != b"\0":
+                self.stats.rejected += 1
+            else:
+                self.stats.unexpected += 1
+        self.stats.samples += len(out)
+        return out
+
+    def _unwrap(self, s: eb.Sample) -> tuple[int, float]:
+        if self._seq is None or self._time is None:
+            self._seq_total, self._time_total = s.seq, s.timestamp_us
+        else:
+            step = (s.seq - self._seq) & 0xFFFF
+            if step != 1:
+                self.stats.gaps += 1
+                self.stats.missed += (step - 1) & 0xFFFF
+            self._seq_total += step
+            self._time_total += (s.timestamp_us - self._time) & 0xFFFFFFFF
+        self._seq, self._time = s.seq, s.timestamp_us
+        return self._seq_total, self._time_total * 1e-6
+
+    def _convert(self, s: eb.Sample) -> EncoderSample:
+        seq, t = self._unwrap(s)
+        positions: list[int | None] = []
+        theta, ok, stale = [], [], []
+        for i, joint in enumerate(self.joints):
+            valid = bool(s.valid >> i & 1) and s.t_on[i] + s.t_off[i] > 0
+            old = valid and s.age[i] > self.stale_ticks
+            p = position_from_pwm(s.t_on[i], s.t_off[i]) if valid else None
+            positions.append(p)
+            good = p is not None and not old
+            theta.append(joint.theta_from_raw(raw_angle(p)) if good and p is not None else math.nan)
+            ok.append(good)
+            stale.append(old)
+            self.stats.invalid[i] += not valid
+            self.stats.stale[i] += old
+        prev, self._presses = self._presses, s.presses
+        starts = 0 if prev is None else (s.presses - prev) & 0xF
+        trims = 0 if prev is None else ((s.presses >> 4) - (prev >> 4)) & 0xF
+        return EncoderSample(t, seq, tuple(positions), tuple(theta), tuple(ok), tuple(stale),
+                             bool(s.buttons & eb.Button.START), bool(s.buttons & eb.Button.TRIM),
+                             starts, trims)
