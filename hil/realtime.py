@@ -11,6 +11,9 @@ from typing import Any, Protocol
 from firmware_emulators.serial_device import SerialDevice
 
 
+MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
+
+
 class ByteTransport(Protocol):
     def fileno(self) -> int: ...
     def read(self, limit: int = 65536) -> bytes: ...
@@ -39,6 +42,15 @@ def run_serial_realtime(
         ready, _, _ = select.select([transport.fileno()], [], [], wait)
         rx = transport.read() if ready else b""
         now = clock() - t0
+        # When the runner was late (a loaded machine), step through the events it missed with the truth
+        # of their own time, so a late sample is late on the wire but not wrong.
+        for _ in range(MAX_CATCH_UP):
+            due = device.next_event()
+            if due is None or due >= now:
+                break
+            device.set_truth(truth(due))
+            for emission in device.step(due, b""):
+                transport.write(emission.data)
         device.set_truth(truth(now))
         for emission in device.step(now, rx):
             transport.write(emission.data)

@@ -1,0 +1,162 @@
+"""The capture board and its MAE2s stepped in lockstep, read by the core's driver through feed()."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import serial
+
+from core.description import load
+from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample, raw_angle
+from core.protocols import encoder_board as eb
+from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
+from firmware_emulators.mae2 import ACCURACY, TRANSITION_NOISE
+
+JOINTS = load().linkage.joints
+DT = 0.0005
+
+
+def run(board: EncoderBoard, t0: float, t1: float, truth=None, sends: dict[float, bytes] | None = None
+        ) -> list[tuple[float, eb.Frame]]:
+    sends = dict(sends or {})
+    out, dec = [], eb.FrameDecoder()
+    for i in range(1, round((t1 - t0) / DT) + 1):
+        t = t0 + i * DT
+        if truth is not None:
+            board.set_truth(truth(t))
+        rx = b"".join(sends.pop(k) for k in sorted(sends) if k <= t)
+        for e in board.step(t, rx):
+            out += [(e.t, f) for f in dec.feed(e.data)]
+    assert dec.stats.dropped_bytes == 0
+    return out
+
+
+def driver() -> EncoderBoardDriver:
+    return EncoderBoardDriver(serial.serial_for_url("loop://", timeout=0.01), JOINTS)
+
+
+def read(board: EncoderBoard, t0: float, t1: float, truth=None
+         ) -> tuple[EncoderBoardDriver, list[EncoderSample]]:
+    drv = driver()
+    frames = run(board, t0, t1, truth)
+    return drv, drv.feed(b"".join(eb.encode_frame(f.type, f.payload) for _, f in frames))
+
+
+def still(angles: list[float], start: bool = False, trim: bool = False):
+    return lambda t: EncoderBoardTruth(tuple(angles), start, trim)
+
+
+@pytest.mark.parametrize("ppm", [0.0, -80.0])
+def test_frames_at_250_hz_in_board_time(ppm: float) -> None:
+    board = EncoderBoard(seed=1, clock_ppm=ppm)
+    frames = run(board, 0.0, 1.001)
+    samples = [eb.decode_sample(f.payload) for _, f in frames]
+    assert len(samples) == 250
+    assert set(np.diff([s.timestamp_us for s in samples])) == {4000}
+    assert set(np.diff([s.seq for s in samples])) == {1}
+    slope = np.polyfit([t for t, _ in frames], [s.timestamp_us for s in samples], 1)[0]
+    assert slope == pytest.approx(1e6 * (1 + ppm * 1e-6), rel=2e-6)
+
+
+def test_identify_set_rate_and_refusals() -> None:
+    board = EncoderBoard(seed=2)
+    sends = {0.0101: eb.encode_identify(), 0.0201: eb.encode_set_rate(5),
+             0.0301: eb.encode_frame(eb.Type.SET_RATE, b"\x01"), 0.0401: eb.encode_frame(0x55),
+             0.0501: eb.encode_frame(eb.Type.IDENTIFY, version=2), 0.0601: eb.encode_set_rate(500)}
+    frames = run(board, 0.0, 1.0611, sends=sends)
+    answers = [f for _, f in frames if f.type != eb.Type.SAMPLE]
+    ident = eb.decode_identity(answers[0].payload)
+    assert ident == eb.Identity(1, (1, 0, 0), board.serial, 8, 10_000_000, 250, 460800)
+    assert [eb.decode_reply(f.payload) for f in answers[1:]] == [
+        eb.Reply(eb.Type.SET_RATE, eb.Status.BAD_PARAMETER), eb.Reply(eb.Type.SET_RATE, eb.Status.BAD_LENGTH),
+        eb.Reply(0x55, eb.Status.UNKNOWN_COMMAND), eb.Reply(eb.Type.SET_RATE, eb.Status.OK)]
+    after = [t for t, f in frames if f.type == eb.Type.SAMPLE and t > 0.0601]
+    assert len(after) == 500 and np.allclose(np.diff(after), 0.002)
+
+
+def test_each_encoder_has_its_own_oscillator_and_phase() -> None:
+    board = EncoderBoard(seed=3)
+    ks = [e.k for e in board.encoders]
+    assert min(ks) >= 0.9 and max(ks) <= 1.1 and len(set(ks)) == 8
+    _, samples = read(board, 0.0, 0.2, still([1.0] * 8))
+    s = samples[-1]
+    periods = [(a + b) for a, b in zip(*_pulses(board, 0.2), strict=True)]
+    for k, period in zip(ks, periods, strict=True):
+        assert period == pytest.approx(4098e-6 * eb.TIMER_HZ / k, abs=2)
+    assert all(s.ok)
+
+
+def _pulses(board: EncoderBoard, t: float) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    frame = eb.FrameDecoder().feed(board._sample(t))[0]
+    s = eb.decode_sample(frame.payload)
+    return s.t_on, s.t_off
+
+
+def test_positions_match_the_shaft_within_the_datasheet_accuracy() -> None:
+    rng = np.random.default_rng(5)
+    board = EncoderBoard(seed=5)
+    worst = 0.0
+    for _ in range(20):
+        angles = list(rng.uniform(0, 2 * math.pi, 8))
+        t0 = board._epoch + board._n / board.rate
+        _, samples = read(board, t0, t0 + 0.02, still(angles))
+        for p, a in zip(samples[-1].position, angles, strict=True):
+            assert p is not None
+            worst = max(worst, abs(math.remainder(raw_angle(p) - a, 2 * math.pi)))
+    assert worst <= ACCURACY + 4 * TRANSITION_NOISE + math.pi / 4096
+
+
+def test_joint_angles_come_back_through_the_robot_description() -> None:
+    thetas = [0.3, -1.2, 0.0, 2.0, -0.5, 1.0, -2.5, 0.7]
+    raw = [j.raw_from_theta(th) for j, th in zip(JOINTS, thetas, strict=True)]
+    _, samples = read(EncoderBoard(seed=6), 0.0, 0.1, still(raw))
+    got = samples[-1].theta
+    assert np.allclose(got, thetas, atol=ACCURACY + 4 * TRANSITION_NOISE + 2 * math.pi / 4096)
+
+
+def test_a_cut_wire_goes_stale_then_invalid() -> None:
+    board = EncoderBoard(seed=7)
+    run(board, 0.0, 0.1, still([1.0] * 8))
+    board.encoders[3].powered = False
+    drv, samples = read(board, 0.1, 0.2, still([1.0] * 8))
+    flags = [(s.stale[3], s.ok[3]) for s in samples]
+    assert flags[0] == (False, True)
+    assert (True, False) in flags  # older than 10 ms: stale
+    assert flags[-1] == (False, False) and math.isnan(samples[-1].theta[3])  # over 25 ms: invalid
+    assert samples[-1].position[3] is None and all(samples[-1].ok[i] for i in range(8) if i != 3)
+    assert drv.stats.invalid[3] > 0 and drv.stats.stale[3] > 0
+
+
+def test_button_presses_survive_short_presses_and_lost_frames() -> None:
+    board = EncoderBoard(seed=8)
+    frames = run(board, 0.0, 0.05, still([1.0] * 8))
+    board.set_truth(EncoderBoardTruth((1.0,) * 8, start=True))  # pressed and released between frames
+    board.set_truth(EncoderBoardTruth((1.0,) * 8))
+    frames += run(board, 0.05, 0.1, still([1.0] * 8))
+    frames += run(board, 0.1, 0.3, still([1.0] * 8, trim=True))
+    frames += run(board, 0.3, 0.4, still([1.0] * 8))
+    raw = [eb.encode_frame(f.type, f.payload) for _, f in frames]
+    del raw[24:80]  # every frame from before the trim press (0.1 s) to after its release (0.3 s)
+    drv = driver()
+    samples = drv.feed(b"".join(raw))
+    assert sum(s.start_presses for s in samples) == 1 and not any(s.start for s in samples)
+    assert sum(s.trim_presses for s in samples) == 1
+    assert drv.stats.gaps == 1 and drv.stats.missed == 56
+    assert not any(s.trim for s in samples)  # the state was never seen pressed
+
+
+def test_driver_survives_garbage_and_counts() -> None:
+    board = EncoderBoard(seed=9)
+    frames = [eb.encode_frame(f.type, f.payload) for _, f in run(board, 0.0, 0.2, still([2.0] * 8))]
+    frames[10] = frames[10][:20] + bytes([frames[10][20] ^ 4]) + frames[10][21:]
+    frames.insert(30, b"\xa5\x5a\x01\x01\xff" + b"\x00" * 40)  # a false header announcing 255 bytes
+    frames.insert(20, eb.encode_frame(eb.Type.SAMPLE, b"\x00" * 10))  # envelope fine, contents short
+    frames.insert(5, eb.encode_frame(eb.Type.SAMPLE, b"\x00" * 60, version=2))
+    drv = driver()
+    samples = drv.feed(b"".join(frames))
+    assert len(samples) == 49
+    assert drv.decoder.stats.bad_checksum >= 1 and drv.decoder.stats.dropped_bytes > 0
+    assert drv.stats.malformed == 1 and drv.stats.unknown_version == 1
+    assert drv.stats.gaps == 1 and drv.stats.missed == 1
