@@ -10,7 +10,6 @@ from typing import Any, Protocol
 
 from firmware_emulators.serial_device import SerialDevice
 
-
 MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
 
 
