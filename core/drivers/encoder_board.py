@@ -14,24 +14,25 @@ from dataclasses import dataclass, field
 
 import serial
 
-from core.description import DhJoint
+from core.description import DhJoint, wrap_pi
 from core.drivers.serialport import SerialLike, open_port
 from core.protocols import encoder_board as eb
 
 RESOLUTION = 4096
+COUNT = 2.0 * math.pi / RESOLUTION  # rad
 
 
 def position_from_pwm(t_on: float, t_off: float) -> int:
     """The MAE3/AS5145 12-bit decode: x = t_on*4098/(t_on+t_off) - 1; x <= 4094 is the position,
     x = 4096 (t_off of one clock) means 4095. Rounded to the nearest count; 4095 itself is never sent,
     so anything above 4094.5 is read as 4095."""
-    x = t_on * 4098.0 / (t_on + t_off) - 1.0
-    return min(RESOLUTION - 1, max(0, round(x)))
+    p = round(t_on * 4098.0 / (t_on + t_off) - 1.0)
+    return RESOLUTION - 1 if p >= RESOLUTION else (p if p > 0 else 0)
 
 
 def raw_angle(p: int) -> float:
     """Shaft angle (rad) of position p: the centre of its count, since the encoder truncates."""
-    return (p + 0.5) * 2.0 * math.pi / RESOLUTION
+    return (p + 0.5) * COUNT
 
 
 class BoardError(RuntimeError):
@@ -75,6 +76,7 @@ class EncoderBoardDriver:
             raise ValueError(f"the board reads {eb.CHANNELS} encoders, {len(joints)} joints given")
         self.port = port
         self.joints = tuple(joints)
+        self._zero = [(j.zero_offset, j.direction) for j in self.joints]
         self.rate_hz = rate_hz
         self.stale_ticks = stale_after / eb.AGE_UNIT
         self.idle_reads = idle_reads
@@ -161,22 +163,25 @@ class EncoderBoardDriver:
 
     def _convert(self, s: eb.Sample) -> EncoderSample:
         seq, t = self._unwrap(s)
-        positions: list[int | None] = []
-        theta, ok, stale = [], [], []
-        for i, joint in enumerate(self.joints):
-            valid = bool(s.valid >> i & 1) and s.t_on[i] + s.t_off[i] > 0
-            old = valid and s.age[i] > self.stale_ticks
-            p = position_from_pwm(s.t_on[i], s.t_off[i]) if valid else None
-            positions.append(p)
-            good = p is not None and not old
-            theta.append(joint.theta_from_raw(raw_angle(p)) if good and p is not None else math.nan)
-            ok.append(good)
-            stale.append(old)
-            self.stats.invalid[i] += not valid
-            self.stats.stale[i] += old
+        valid, limit, nan = s.valid, self.stale_ticks, math.nan
+        position: list[int | None] = [None] * eb.CHANNELS
+        theta = [nan] * eb.CHANNELS
+        ok = [False] * eb.CHANNELS
+        stale = [False] * eb.CHANNELS
+        for i, (on, off, age, (zero, d)) in enumerate(zip(s.t_on, s.t_off, s.age, self._zero, strict=True)):
+            if not (valid >> i & 1 and on + off):
+                self.stats.invalid[i] += 1
+                continue
+            p = position[i] = position_from_pwm(on, off)
+            if age > limit:
+                stale[i] = True
+                self.stats.stale[i] += 1
+                continue
+            ok[i] = True
+            theta[i] = wrap_pi(d * ((p + 0.5) * COUNT - zero))  # theta_from_raw(raw_angle(p)), inlined
         prev, self._presses = self._presses, s.presses
         starts = 0 if prev is None else (s.presses - prev) & 0xF
         trims = 0 if prev is None else ((s.presses >> 4) - (prev >> 4)) & 0xF
-        return EncoderSample(t, seq, tuple(positions), tuple(theta), tuple(ok), tuple(stale),
+        return EncoderSample(t, seq, tuple(position), tuple(theta), tuple(ok), tuple(stale),
                              bool(s.buttons & eb.Button.START), bool(s.buttons & eb.Button.TRIM),
                              starts, trims)

@@ -228,25 +228,22 @@ class MtiDriver:
         return None
 
     def _mtdata2(self, data: bytes) -> ImuSample:
-        items = xbus.decode_mtdata2(data)
+        items = xbus.by_base(xbus.decode_mtdata2(data))
 
-        def get(data_id: int, n: int) -> tuple[float, ...] | None:
-            hit = xbus.find(items, data_id)
-            if hit is None:
-                return None
-            v = hit[1]
-            if not isinstance(v, tuple) or len(v) != n:
+        def reals(data_id: int, n: int) -> tuple[float, ...] | None:
+            v = items.get(data_id)
+            if v is not None and (not isinstance(v, tuple) or len(v) != n):
                 raise xbus.XbusError(f"item {data_id:#06x}")
             return v
 
-        pc, stf = xbus.find(items, DataId.PACKET_COUNTER), xbus.find(items, DataId.SAMPLE_TIME_FINE)
-        if pc is None or stf is None or not isinstance(pc[1], int) or not isinstance(stf[1], int):
+        pc, stf = items.get(DataId.PACKET_COUNTER), items.get(DataId.SAMPLE_TIME_FINE)
+        if not isinstance(pc, int) or not isinstance(stf, int):
             raise xbus.XbusError("MTData2 without PacketCounter and SampleTimeFine")
-        counter, step = self._counter(pc[1])
+        counter, step = self._counter(pc)
         self._gap(step)
-        ticks, _ = self._time(stf[1])
-        status = xbus.find(items, DataId.STATUS_WORD)
-        return ImuSample(ticks / 10_000.0, counter, get(DataId.ACCELERATION, 3),
-                         get(DataId.RATE_OF_TURN, 3), get(DataId.MAGNETIC_FIELD, 3),
-                         get(DataId.QUATERNION, 4),
-                         status[1] if status and isinstance(status[1], int) else None)
+        ticks, _ = self._time(stf)
+        status = items.get(DataId.STATUS_WORD)
+        return ImuSample(ticks / 10_000.0, counter, reals(DataId.ACCELERATION, 3),
+                         reals(DataId.RATE_OF_TURN, 3), reals(DataId.MAGNETIC_FIELD, 3),
+                         reals(DataId.QUATERNION, 4),
+                         status if isinstance(status, int) else None)

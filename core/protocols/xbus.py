@@ -256,13 +256,18 @@ def encode_mtdata2(items: Iterable[tuple[int, Value]]) -> bytes:
     return b"".join(encode_item(x, v) for x, v in items)
 
 
-def _decode_real(b: DataId, fmt: int, data: bytes, pos: int) -> tuple[float, ...]:
-    raw = _REAL_STRUCTS[(b, Fmt(fmt))].unpack_from(data, pos)
-    if fmt == Fmt.FLOAT32 or fmt == Fmt.FLOAT64:
-        return raw
-    if fmt == Fmt.FP1220:
-        return tuple(r / FP1220_SCALE for r in raw)
-    return tuple(raw[i + 1] + raw[i] / FP1632_SCALE for i in range(0, len(raw), 2))
+def _item_decoder(xdi: int) -> tuple[struct.Struct, int] | None:
+    """(struct, number format or -1 for integers) of a known item, None for an unknown one."""
+    b, fmt = base_id(xdi), xdi & FORMAT_MASK
+    if b in REAL_COUNT:
+        return _REAL_STRUCTS[(DataId(b), Fmt(fmt))], fmt
+    if b in INT_CODE:
+        return _INT_STRUCTS[DataId(b)], -1
+    return None
+
+
+# Every known XDI with every format and frame bit pattern, resolved once: decoding is one lookup.
+_DECODERS = {b | low: d for b in DataId for low in range(16) if (d := _item_decoder(b | low)) is not None}
 
 
 def decode_mtdata2(data: bytes) -> dict[int, Value]:
@@ -279,22 +284,29 @@ def decode_mtdata2(data: bytes) -> dict[int, Value]:
         pos += 3
         if pos + size > n:
             raise XbusError(f"MTData2 item {xdi:#06x} needs {size} bytes, {n - pos} left")
-        b = base_id(xdi)
-        if b in REAL_COUNT:
-            bid = DataId(b)
-            fmt = xdi & FORMAT_MASK
-            if size != REAL_COUNT[bid] * REAL_SIZE[Fmt(fmt)]:
-                raise XbusError(f"MTData2 item {xdi:#06x} has {size} bytes")
-            out[xdi] = _decode_real(bid, fmt, data, pos)
-        elif b in INT_CODE:
-            st = _INT_STRUCTS[DataId(b)]
+        dec = _DECODERS.get(xdi)
+        if dec is None:
+            out[xdi] = bytes(data[pos:pos + size])
+        else:
+            st, fmt = dec
             if size != st.size:
                 raise XbusError(f"MTData2 item {xdi:#06x} has {size} bytes, expected {st.size}")
-            out[xdi] = st.unpack_from(data, pos)[0]
-        else:
-            out[xdi] = bytes(data[pos:pos + size])
+            raw = st.unpack_from(data, pos)
+            if fmt < 0:
+                out[xdi] = raw[0]
+            elif fmt == Fmt.FLOAT32 or fmt == Fmt.FLOAT64:
+                out[xdi] = raw
+            elif fmt == Fmt.FP1220:
+                out[xdi] = tuple(r / FP1220_SCALE for r in raw)
+            else:
+                out[xdi] = tuple(raw[i + 1] + raw[i] / FP1632_SCALE for i in range(0, len(raw), 2))
         pos += size
     return out
+
+
+def by_base(items: dict[int, Value]) -> dict[int, Value]:
+    """The items keyed by data identifier, format and frame bits cleared."""
+    return {x & 0xFFF0: v for x, v in items.items()}
 
 
 def find(items: dict[int, Value], data_id: int) -> tuple[int, Value] | None:
