@@ -12,10 +12,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import serial
-
 from core.description import DhJoint, wrap_pi
-from core.drivers.serialport import SerialLike, open_port
+from core.drivers.serialport import SerialLike, open_port, read_some
 from core.protocols import encoder_board as eb
 
 RESOLUTION = 4096
@@ -101,7 +99,7 @@ class EncoderBoardDriver:
         self.port.write(request)
         idle = 0
         while idle < self.idle_reads:
-            chunk = self.port.read(max(1, self.port.in_waiting))
+            chunk = read_some(self.port) or b""
             idle = 0 if chunk else idle + 1
             for frame in self.decoder.feed(chunk):
                 if frame.type == want and frame.version == eb.VERSION:
@@ -124,9 +122,8 @@ class EncoderBoardDriver:
         return ident
 
     def read(self) -> list[EncoderSample]:
-        try:
-            chunk = self.port.read(max(1, self.port.in_waiting))
-        except (serial.SerialException, OSError):
+        chunk = read_some(self.port)
+        if chunk is None:
             self.stats.port_errors += 1
             return []
         return self.feed(chunk)

@@ -12,9 +12,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-import serial
-
-from core.drivers.serialport import SerialLike, open_port
+from core.drivers.serialport import SerialLike, open_port, read_some
 from core.protocols import xbus
 from core.protocols.xbus import DataId, ErrorCode, Mid, OutputMode, OutputSettings
 
@@ -120,7 +118,7 @@ class MtiDriver:
         self.port.write(xbus.encode(xbus.Message(mid, data)))
         idle = 0
         while idle < self.idle_reads:
-            chunk = self.port.read(max(1, self.port.in_waiting))
+            chunk = read_some(self.port) or b""
             idle = 0 if chunk else idle + 1
             for msg in self.decoder.feed(chunk):
                 if msg.mid == want:
@@ -185,9 +183,8 @@ class MtiDriver:
     # ----------------------------------------------------------------------------------- streaming
     def read(self) -> list[ImuSample]:
         """Samples that arrived since the last call (waits at most one port timeout for the first)."""
-        try:
-            chunk = self.port.read(max(1, self.port.in_waiting))
-        except (serial.SerialException, OSError):
+        chunk = read_some(self.port)
+        if chunk is None:
             self.stats.port_errors += 1
             return []
         return self.feed(chunk)
