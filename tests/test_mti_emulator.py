@@ -13,7 +13,7 @@ import serial
 from core.drivers.mti import MtiDriver
 from core.protocols import xbus
 from core.protocols.xbus import DataId, ErrorCode, Fmt, Mid
-from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth
+from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import BOOT_TIME, WAKEUP_WINDOW, MtiEmulator
 
 DT = 0.001
@@ -226,3 +226,43 @@ def test_driver_counts_gaps_and_survives_corruption() -> None:
     assert drv.decoder.stats.bad_checksum == 1 and drv.decoder.stats.dropped_bytes >= 10
     assert all(b.t - a.t == pytest.approx(0.01) for a, b in itertools.pairwise(samples)
                if b.counter == a.counter + 1)
+
+
+def test_every_mtdata2_item_agrees_with_the_others() -> None:
+    """One packet of everything: Euler angles, matrix and quaternion describe one orientation, free
+    acceleration is the specific force less gravity, deltas integrate over the item's interval, and the
+    NED/NWU frame bits turn the global frame."""
+    emu = configured("mti-300")
+    t = at_921600(emu, 0.3)
+    ids = [DataId.PACKET_COUNTER, DataId.SAMPLE_TIME_FINE, DataId.SAMPLE_TIME_COARSE, DataId.TEMPERATURE,
+           DataId.QUATERNION | Fmt.FLOAT64, DataId.ROTATION_MATRIX | Fmt.FP1632,
+           DataId.EULER_ANGLES | Fmt.FP1220,
+           DataId.QUATERNION | xbus.Frame.NED, DataId.QUATERNION | xbus.Frame.NWU, DataId.ACCELERATION,
+           DataId.FREE_ACCELERATION, DataId.RATE_OF_TURN, DataId.DELTA_V, DataId.DELTA_Q,
+           DataId.MAGNETIC_FIELD, DataId.STATUS_WORD, DataId.STATUS_BYTE]
+    ask(emu, t, Mid.OUTPUT_CONFIGURATION, xbus.encode_output_configuration([(x, 100) for x in ids]))
+    yaw = math.radians(30.0)
+    q_true = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    emu.set_truth(ImuTruth((0.0, 0.0, 9.81), (0.0, 0.0, 0.5), q_true))
+    ask(emu, t + 0.1, Mid.GOTO_MEASUREMENT)
+    _, msg = run(emu, t + 0.11, t + 0.13)[-1]
+    items = xbus.decode_mtdata2(msg.data)
+    assert set(items) == set(ids)
+    q = np.array(items[DataId.QUATERNION | Fmt.FLOAT64])
+    m = np.array(items[DataId.ROTATION_MATRIX | Fmt.FP1632]).reshape(3, 3)  # row-major
+    assert np.allclose(m, quat_to_matrix(q), atol=1e-6)
+    roll, pitch, yaw_deg = items[DataId.EULER_ANGLES | Fmt.FP1220]
+    assert abs(roll) < 2 and abs(pitch) < 2 and yaw_deg == pytest.approx(30.0, abs=2.0)
+    ned = quat_to_matrix(np.array(items[DataId.QUATERNION | xbus.Frame.NED]))
+    nwu = quat_to_matrix(np.array(items[DataId.QUATERNION | xbus.Frame.NWU]))
+    enu = quat_to_matrix(q)
+    assert np.allclose(ned, np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]]) @ enu, atol=1e-5)
+    assert np.allclose(nwu, np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]]) @ enu, atol=1e-5)
+    acc = np.array(items[DataId.ACCELERATION])
+    assert np.allclose(items[DataId.FREE_ACCELERATION], enu @ acc - [0, 0, 9.81], atol=1e-4)
+    assert np.allclose(items[DataId.DELTA_V], acc * 0.01, atol=1e-6)
+    dq = items[DataId.DELTA_Q]
+    assert 2 * math.asin(dq[3]) == pytest.approx(items[DataId.RATE_OF_TURN][2] * 0.01, rel=1e-4)
+    assert items[DataId.SAMPLE_TIME_FINE] // 10_000 == items[DataId.SAMPLE_TIME_COARSE]
+    status = items[DataId.STATUS_WORD]
+    assert status & 0x3 == 0x3 and items[DataId.STATUS_BYTE] == status & 0xFF  # self-test, orientation ok
