@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_mti_pty import emulator
+from emulator_process import emulator
 
 from core.description import load
 from core.drivers.encoder_board import EncoderBoardDriver
@@ -24,8 +24,10 @@ def test_driver_reads_the_scripted_linkage_and_buttons(tmp_path: Path) -> None:
             drv.port.write(b"\xa5\x5a\x01\x10\x05\x00\x00garbage")  # noise before the first command
             ident = drv.configure()
             samples: list = []
-            while not samples or samples[-1].t < START_AT + 0.5:
+            for _ in range(2000):  # reads, each bounded by the port timeout
                 samples += drv.read()
+                if samples and samples[-1].t > START_AT + 0.5:
+                    break
         finally:
             drv.close()
     assert ident.protocol == 1 and ident.channels == 8 and ident.rate_hz == 250

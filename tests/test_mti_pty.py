@@ -3,33 +3,15 @@
 from __future__ import annotations
 
 import math
-import subprocess
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import lead_hil, project_env
+from emulator_process import emulator
 
 from core.drivers.mti import MtiDriver
 from core.protocols import xbus
 from hil.emulate.mti import swaying_hand
-
-
-@contextmanager
-def emulator(*args: str) -> Iterator[str]:
-    """Start `lead-hil emulate ARGS`, wait for its banner; yields the banner."""
-    proc = subprocess.Popen(lead_hil("emulate", *args), env=project_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout is not None
-        banner = proc.stdout.readline()
-        assert "emulator on /dev/pts/" in banner, proc.stderr.read() if proc.stderr else ""
-        yield banner
-    finally:
-        proc.terminate()
-        assert proc.wait(timeout=10) == 0
 
 
 def angle_between(q1: tuple[float, ...], q2: tuple[float, ...]) -> float:
