@@ -30,6 +30,8 @@ from core.drivers.mti import MtiDriver
 from core.drivers.serialport import open_port
 from core.protocols import encoder_board as eb
 from core.protocols import xbus
+from core.protocols import xbus_mtdata as mtdata
+from core.protocols import xbus_mtdata2 as mtdata2
 from firmware_emulators.encoder_board import EncoderBoard
 from firmware_emulators.mti import MtiEmulator
 from hil.pty import PtyPort
@@ -100,9 +102,9 @@ def main() -> None:
     paths: list[tuple[str, str, Callable[[bytes], object]]] = [
         ("xbus framing", "mti-300", lambda d: xbus.XbusDecoder().feed(d)),
         ("xbus + MTData2 items", "mti-300",
-         lambda d: [xbus.decode_mtdata2(m.data) for m in xbus.XbusDecoder().feed(d)]),
+         lambda d: [mtdata2.decode_mtdata2(m.data) for m in xbus.XbusDecoder().feed(d)]),
         ("xbus + legacy MTData", "mti-1g",
-         lambda d: [xbus.decode_mtdata(layout, m.data) for m in xbus.XbusDecoder().feed(d)]),
+         lambda d: [mtdata.decode_mtdata(layout, m.data) for m in xbus.XbusDecoder().feed(d)]),
         ("board framing", "board", lambda d: eb.FrameDecoder().feed(d)),
         ("board + SAMPLE", "board",
          lambda d: [eb.decode_sample(f.payload) for f in eb.FrameDecoder().feed(d)]),

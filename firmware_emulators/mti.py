@@ -16,7 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.protocols import xbus
-from core.protocols.xbus import DataId, ErrorCode, Mid, OutputSettings
+from core.protocols import xbus_mtdata as mtdata
+from core.protocols import xbus_mtdata2 as mtdata2
+from core.protocols.xbus import ErrorCode, Mid
+from core.protocols.xbus_mtdata import OutputSettings
+from core.protocols.xbus_mtdata2 import DataId
 from firmware_emulators.imu_model import (
     AT_REST,
     MTI_1G,
@@ -65,9 +69,9 @@ MTDATA2_ITEMS = RIDE_ALONG | {DataId.TEMPERATURE, DataId.QUATERNION, DataId.ROTA
                               DataId.FREE_ACCELERATION, DataId.RATE_OF_TURN, DataId.DELTA_Q,
                               DataId.MAGNETIC_FIELD}
 # q of the change of global frame from ENU: NED = 180 deg about (1,1,0)/sqrt2, NWU = -90 deg about z.
-FRAME_Q = {xbus.Frame.ENU: np.array([1.0, 0, 0, 0]),
-           xbus.Frame.NED: np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0]),
-           xbus.Frame.NWU: np.array([math.sqrt(0.5), 0.0, 0.0, -math.sqrt(0.5)])}
+FRAME_Q = {mtdata2.Frame.ENU: np.array([1.0, 0, 0, 0]),
+           mtdata2.Frame.NED: np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0]),
+           mtdata2.Frame.NWU: np.array([math.sqrt(0.5), 0.0, 0.0, -math.sqrt(0.5)])}
 
 
 def euler_deg(r: np.ndarray) -> tuple[float, float, float]:
@@ -89,7 +93,7 @@ class Settings:
     """What the device keeps in non-volatile memory (survives Reset)."""
 
     output: list[tuple[int, int]] = field(default_factory=list)  # MTData2 items as used
-    mode: int = xbus.OutputMode.ORIENTATION
+    mode: int = mtdata.OutputMode.ORIENTATION
     settings: int = OutputSettings.SAMPLE_COUNTER
     period: int = 1152  # 100 Hz
     skip_factor: int = 0
@@ -172,10 +176,10 @@ class MtiEmulator:
         self.state = "measurement"
         s = self.stored
         self._rate = (self.model.base_rate if self.model.mtdata2
-                      else xbus.LEGACY_PERIOD_HZ / s.period)
+                      else mtdata.LEGACY_PERIOD_HZ / s.period)
         self._n = math.floor(self._device_time(t) * self._rate) + 1  # first whole tick after t
         self._packets = 0
-        self._layout = None if self.model.mtdata2 else xbus.LegacyLayout(s.mode, s.settings)
+        self._layout = None if self.model.mtdata2 else mtdata.LegacyLayout(s.mode, s.settings)
         self._last_item: dict[int, float] = {}
 
     def _sample(self, t: float) -> bytes | None:
@@ -185,24 +189,24 @@ class MtiEmulator:
                 return None
             reading = self.imu.sample(self._device_time(t), self.truth)
             return xbus.encode(Mid.MTDATA, self._legacy_payload(reading))
-        due = [(x, f) for x, f in s.output if xbus.base_id(x) not in RIDE_ALONG
+        due = [(x, f) for x, f in s.output if mtdata2.base_id(x) not in RIDE_ALONG
                and self._n % (self.model.base_rate // f) == 0]
-        if not due and any(xbus.base_id(x) not in RIDE_ALONG for x, _ in s.output):
+        if not due and any(mtdata2.base_id(x) not in RIDE_ALONG for x, _ in s.output):
             return None
         reading = self.imu.sample(self._device_time(t), self.truth)
         due_ids = {x for x, _ in due}
         items = [(x, self._item(x, t, reading)) for x, _ in s.output
-                 if x in due_ids or xbus.base_id(x) in RIDE_ALONG]
+                 if x in due_ids or mtdata2.base_id(x) in RIDE_ALONG]
         self._packets += 1
-        return xbus.encode(Mid.MTDATA2, xbus.encode_mtdata2(items))
+        return xbus.encode(Mid.MTDATA2, mtdata2.encode_mtdata2(items))
 
     def _orientation(self, reading: ImuReading, frame: int) -> np.ndarray:
-        q = quat_mul(FRAME_Q[xbus.Frame(frame)], reading.q)
+        q = quat_mul(FRAME_Q[mtdata2.Frame(frame)], reading.q)
         return q if q[0] >= 0 else -q
 
-    def _item(self, xdi: int, t: float, r: ImuReading) -> xbus.Value:
-        b = xbus.base_id(xdi)
-        frame = xdi & xbus.FRAME_MASK
+    def _item(self, xdi: int, t: float, r: ImuReading) -> mtdata2.Value:
+        b = mtdata2.base_id(xdi)
+        frame = xdi & mtdata2.FRAME_MASK
         dt = t - self._last_item.get(xdi, t - 1.0 / self._rate)
         self._last_item[xdi] = t
         ticks = round(self._device_time(t) * TICK_HZ)
@@ -221,7 +225,7 @@ class MtiEmulator:
             return tuple(m.ravel()) if b == DataId.ROTATION_MATRIX else euler_deg(m)
         if b == DataId.FREE_ACCELERATION:
             q = self._orientation(r, frame)
-            gravity = quat_to_matrix(FRAME_Q[xbus.Frame(frame)]) @ [0.0, 0.0, G]
+            gravity = quat_to_matrix(FRAME_Q[mtdata2.Frame(frame)]) @ [0.0, 0.0, G]
             return tuple(quat_to_matrix(q) @ r.acc - gravity)
         if b == DataId.DELTA_V:
             return tuple(r.acc * dt)
@@ -235,12 +239,13 @@ class MtiEmulator:
     def _legacy_payload(self, r: ImuReading) -> bytes:
         layout = self._layout
         assert layout is not None
-        q = self._orientation(r, xbus.Frame.NED if layout.settings & OutputSettings.NED else xbus.Frame.ENU)
+        ned = layout.settings & OutputSettings.NED
+        q = self._orientation(r, mtdata2.Frame.NED if ned else mtdata2.Frame.ENU)
         m = quat_to_matrix(q)
         orient = {4: tuple(q), 3: euler_deg(m), 9: tuple(m.ravel())}[layout.orientation_count]
-        sample = xbus.LegacySample(r.temperature, tuple(r.acc), tuple(r.gyr), tuple(r.mag),
+        sample = mtdata.LegacySample(r.temperature, tuple(r.acc), tuple(r.gyr), tuple(r.mag),
                                    orient, (0, 0), status_word(r) & 0xFF, self._n & 0xFFFF)
-        return xbus.encode_mtdata(layout, sample)
+        return mtdata.encode_mtdata(layout, sample)
 
     # ------------------------------------------------------------------ commands
     def _reply(self, t: float, mid: int, data: bytes, out: list[Emission]) -> None:
@@ -311,14 +316,14 @@ class MtiEmulator:
 
     def _mtdata_length(self) -> int:
         s = self.stored
-        return 0 if self.model.mtdata2 else xbus.LegacyLayout(s.mode, s.settings).size
+        return 0 if self.model.mtdata2 else mtdata.LegacyLayout(s.mode, s.settings).size
 
     def _req_data_length(self, data: bytes) -> bytes | ErrorCode:
         return self._empty(data, struct.pack(">H", self._mtdata_length()))
 
     def _req_configuration(self, data: bytes) -> bytes | ErrorCode:
         s = self.stored
-        period = s.period if not self.model.mtdata2 else xbus.LEGACY_PERIOD_HZ // self.model.base_rate
+        period = s.period if not self.model.mtdata2 else mtdata.LEGACY_PERIOD_HZ // self.model.base_rate
         return self._empty(data, xbus.encode_configuration(xbus.Configuration(
             self.model.device_id, period, s.skip_factor, mtdata_length=self._mtdata_length(),
             output_mode=0 if self.model.mtdata2 else s.mode,
@@ -342,7 +347,8 @@ class MtiEmulator:
             if used is None:
                 return ErrorCode.INVALID_PARAMETER
             self.stored.output = used
-        reported = [(x, xbus.FREQ_MAX if xbus.base_id(x) in RIDE_ALONG else f) for x, f in self.stored.output]
+        reported = [(x, xbus.FREQ_MAX if mtdata2.base_id(x) in RIDE_ALONG else f)
+                    for x, f in self.stored.output]
         return xbus.encode_output_configuration(reported)
 
     def _used_configuration(self, wanted: Sequence[tuple[int, int]]) -> list[tuple[int, int]] | None:
@@ -351,7 +357,7 @@ class MtiEmulator:
         divisors = [base // d for d in range(1, base + 1) if base % d == 0]
         used: list[tuple[int, int]] = []
         for xdi, freq in wanted:
-            if xbus.base_id(xdi) not in MTDATA2_ITEMS or freq == 0 or any(x == xdi for x, _ in used):
+            if mtdata2.base_id(xdi) not in MTDATA2_ITEMS or freq == 0 or any(x == xdi for x, _ in used):
                 return None
             f = base if freq == xbus.FREQ_MAX else min(divisors, key=lambda d: (abs(d - freq), -d))
             used.append((xdi, f))
@@ -369,7 +375,7 @@ class MtiEmulator:
         return b""
 
     def _output_mode(self, data: bytes) -> bytes | ErrorCode:
-        if data and len(data) == 2 and struct.unpack(">H", data)[0] & ~xbus.LEGACY_MODES:
+        if data and len(data) == 2 and struct.unpack(">H", data)[0] & ~mtdata.LEGACY_MODES:
             return ErrorCode.INVALID_PARAMETER  # raw, GPS, position, velocity: not on this MTi
         return self._set_u16(data, "mode", range(1 << 16))
 
@@ -380,14 +386,14 @@ class MtiEmulator:
             return ErrorCode.INVALID_PARAMETER
         value = struct.unpack(">I", data)[0]
         try:
-            xbus.LegacyLayout(self.stored.mode, value)
+            mtdata.LegacyLayout(self.stored.mode, value)
         except xbus.XbusError:
             return ErrorCode.INVALID_PARAMETER
         self.stored.settings = value
         return b""
 
     def _period(self, data: bytes) -> bytes | ErrorCode:
-        return self._set_u16(data, "period", range(xbus.LEGACY_MIN_PERIOD, 1 << 16))
+        return self._set_u16(data, "period", range(mtdata.LEGACY_MIN_PERIOD, 1 << 16))
 
     def _skip_factor(self, data: bytes) -> bytes | ErrorCode:
         return self._set_u16(data, "skip_factor", range(1 << 16))

@@ -12,7 +12,10 @@ import serial
 
 from core.drivers.mti import MtiDriver
 from core.protocols import xbus
-from core.protocols.xbus import DataId, ErrorCode, Fmt, Mid
+from core.protocols import xbus_mtdata as mtdata
+from core.protocols import xbus_mtdata2 as mtdata2
+from core.protocols.xbus import ErrorCode, Mid
+from core.protocols.xbus_mtdata2 import DataId, Fmt
 from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import BOOT_TIME, WAKEUP_WINDOW, MtiEmulator
 
@@ -64,8 +67,8 @@ def test_power_up_without_host_goes_to_measurement_after_the_wakeup_window() -> 
     assert got[0] == (BOOT_TIME, xbus.Message(Mid.WAKEUP))
     data = [(t, m) for t, m in got if m.mid == Mid.MTDATA2]
     assert data and data[0][0] > BOOT_TIME + WAKEUP_WINDOW
-    items = xbus.decode_mtdata2(data[0][1].data)  # the factory output configuration
-    assert [xbus.base_id(x) for x in items] == [DataId.PACKET_COUNTER, DataId.SAMPLE_TIME_FINE,
+    items = mtdata2.decode_mtdata2(data[0][1].data)  # the factory output configuration
+    assert [mtdata2.base_id(x) for x in items] == [DataId.PACKET_COUNTER, DataId.SAMPLE_TIME_FINE,
                                                 DataId.QUATERNION, DataId.STATUS_WORD]
 
 
@@ -113,7 +116,7 @@ def test_baudrate_change_applies_at_reset_and_settings_survive_it() -> None:
     assert [m.mid for _, m in got] == [Mid.RESET_ACK, Mid.WAKEUP]
     assert emu.baudrate == 921600
     got = run(emu, 0.7, 1.5)
-    assert [xbus.base_id(x) for x in xbus.decode_mtdata2(got[0][1].data)] == [DataId.PACKET_COUNTER,
+    assert [mtdata2.base_id(x) for x in mtdata2.decode_mtdata2(got[0][1].data)] == [DataId.PACKET_COUNTER,
                                                                               DataId.RATE_OF_TURN]
 
 
@@ -133,7 +136,7 @@ def test_per_item_frequencies_in_sample_time(ppm: float) -> None:
            (DataId.ACCELERATION, 400), (DataId.QUATERNION, 100), (DataId.TEMPERATURE, 1)]
     ask(emu, t, Mid.OUTPUT_CONFIGURATION, xbus.encode_output_configuration(cfg))
     ask(emu, t + 0.1, Mid.GOTO_MEASUREMENT)
-    got = [(t, xbus.decode_mtdata2(m.data)) for t, m in run(emu, t + 0.11, t + 2.11)]
+    got = [(t, mtdata2.decode_mtdata2(m.data)) for t, m in run(emu, t + 0.11, t + 2.11)]
     assert emu.tx_overflow == 0
     stf = np.array([i[DataId.SAMPLE_TIME_FINE] for _, i in got])
     assert set(np.diff(stf)) == {25}  # 400 Hz in 10 kHz ticks
@@ -162,7 +165,7 @@ def test_emissions_never_overlap_on_the_line() -> None:
     # lost and the packet counter shows it
     assert sizes[0] == 165 and len(got) == pytest.approx(11520 / 165, rel=0.05)
     assert emu.tx_overflow == pytest.approx(400 - len(got), abs=2)
-    counters = [xbus.decode_mtdata2(m.data)[DataId.PACKET_COUNTER] for _, m in got]
+    counters = [mtdata2.decode_mtdata2(m.data)[DataId.PACKET_COUNTER] for _, m in got]
     assert max(np.diff(counters)) > 1
 
 
@@ -181,8 +184,8 @@ def test_first_generation_uses_legacy_mtdata() -> None:
     conf = xbus.decode_configuration(ask(emu, 0.38, Mid.REQ_CONFIGURATION).data)
     assert (conf.period, conf.skip_factor, conf.output_mode, conf.output_settings) == (450, 1, 0x0806, 1)
     ask(emu, 0.39, Mid.GOTO_MEASUREMENT)
-    layout = xbus.LegacyLayout(0x0806, 1)
-    got = [(t, xbus.decode_mtdata(layout, m.data)) for t, m in run(emu, 0.4, 1.4)]
+    layout = mtdata.LegacyLayout(0x0806, 1)
+    got = [(t, mtdata.decode_mtdata(layout, m.data)) for t, m in run(emu, 0.4, 1.4)]
     counters = np.array([s.sample_counter for _, s in got])
     assert set(np.diff(counters)) == {2}  # 256 Hz samples, every second one sent
     assert len(got) == pytest.approx(128, abs=1)
@@ -237,7 +240,7 @@ def test_every_mtdata2_item_agrees_with_the_others() -> None:
     ids = [DataId.PACKET_COUNTER, DataId.SAMPLE_TIME_FINE, DataId.SAMPLE_TIME_COARSE, DataId.TEMPERATURE,
            DataId.QUATERNION | Fmt.FLOAT64, DataId.ROTATION_MATRIX | Fmt.FP1632,
            DataId.EULER_ANGLES | Fmt.FP1220,
-           DataId.QUATERNION | xbus.Frame.NED, DataId.QUATERNION | xbus.Frame.NWU, DataId.ACCELERATION,
+           DataId.QUATERNION | mtdata2.Frame.NED, DataId.QUATERNION | mtdata2.Frame.NWU, DataId.ACCELERATION,
            DataId.FREE_ACCELERATION, DataId.RATE_OF_TURN, DataId.DELTA_V, DataId.DELTA_Q,
            DataId.MAGNETIC_FIELD, DataId.STATUS_WORD, DataId.STATUS_BYTE]
     ask(emu, t, Mid.OUTPUT_CONFIGURATION, xbus.encode_output_configuration([(x, 100) for x in ids]))
@@ -246,15 +249,15 @@ def test_every_mtdata2_item_agrees_with_the_others() -> None:
     emu.set_truth(ImuTruth((0.0, 0.0, 9.81), (0.0, 0.0, 0.5), q_true))
     ask(emu, t + 0.1, Mid.GOTO_MEASUREMENT)
     _, msg = run(emu, t + 0.11, t + 0.13)[-1]
-    items = xbus.decode_mtdata2(msg.data)
+    items = mtdata2.decode_mtdata2(msg.data)
     assert set(items) == set(ids)
     q = np.array(items[DataId.QUATERNION | Fmt.FLOAT64])
     m = np.array(items[DataId.ROTATION_MATRIX | Fmt.FP1632]).reshape(3, 3)  # row-major
     assert np.allclose(m, quat_to_matrix(q), atol=1e-6)
     roll, pitch, yaw_deg = items[DataId.EULER_ANGLES | Fmt.FP1220]
     assert abs(roll) < 2 and abs(pitch) < 2 and yaw_deg == pytest.approx(30.0, abs=2.0)
-    ned = quat_to_matrix(np.array(items[DataId.QUATERNION | xbus.Frame.NED]))
-    nwu = quat_to_matrix(np.array(items[DataId.QUATERNION | xbus.Frame.NWU]))
+    ned = quat_to_matrix(np.array(items[DataId.QUATERNION | mtdata2.Frame.NED]))
+    nwu = quat_to_matrix(np.array(items[DataId.QUATERNION | mtdata2.Frame.NWU]))
     enu = quat_to_matrix(q)
     assert np.allclose(ned, np.array([[0, 1, 0], [1, 0, 0], [0, 0, -1]]) @ enu, atol=1e-5)
     assert np.allclose(nwu, np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]]) @ enu, atol=1e-5)

@@ -10,7 +10,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from core.protocols import xbus
-from core.protocols.xbus import DataId, Fmt, Mid
+from core.protocols import xbus_mtdata as mtdata
+from core.protocols import xbus_mtdata2 as mtdata2
+from core.protocols.xbus import Mid
+from core.protocols.xbus_mtdata2 import DataId, Fmt
 
 # Frames printed in Xsens' low-level communication manual (and checked by summing to 0 mod 256).
 GOLDEN = [
@@ -42,17 +45,17 @@ def test_golden_error_and_extended_length() -> None:
 
 def test_golden_mtdata2_items() -> None:
     """Item bytes written out by hand from the MTData2 format definitions (big-endian)."""
-    assert xbus.encode_item(DataId.PACKET_COUNTER, 7) == bytes.fromhex("10 20 02 0007")
-    assert xbus.encode_item(DataId.SAMPLE_TIME_FINE, 100) == bytes.fromhex("10 60 04 00000064")
-    assert xbus.encode_item(DataId.QUATERNION, (1.0, 0.0, 0.0, 0.0)) == bytes.fromhex(
+    assert mtdata2.encode_item(DataId.PACKET_COUNTER, 7) == bytes.fromhex("10 20 02 0007")
+    assert mtdata2.encode_item(DataId.SAMPLE_TIME_FINE, 100) == bytes.fromhex("10 60 04 00000064")
+    assert mtdata2.encode_item(DataId.QUATERNION, (1.0, 0.0, 0.0, 0.0)) == bytes.fromhex(
         "20 10 10 3F800000 00000000 00000000 00000000")
     # fp12.20: 1.0 -> 0x00100000; fp16.32: 4-byte fraction, then a signed 2-byte integer part
     temp = DataId.TEMPERATURE
-    assert xbus.encode_item(temp | Fmt.FP1220, (1.0,)) == bytes.fromhex("08 11 04 00100000")
-    assert xbus.encode_item(temp | Fmt.FP1632, (1.5,)) == bytes.fromhex("08 12 06 80000000 0001")
-    assert xbus.encode_item(temp | Fmt.FP1632, (-0.5,)) == bytes.fromhex("08 12 06 80000000 FFFF")
-    assert xbus.encode_item(temp | Fmt.FLOAT64, (1.0,)) == bytes.fromhex("08 13 08 3FF0000000000000")
-    assert xbus.decode_mtdata2(bytes.fromhex("08 12 06 80000000 FFFF 10 20 02 0007")) == {
+    assert mtdata2.encode_item(temp | Fmt.FP1220, (1.0,)) == bytes.fromhex("08 11 04 00100000")
+    assert mtdata2.encode_item(temp | Fmt.FP1632, (1.5,)) == bytes.fromhex("08 12 06 80000000 0001")
+    assert mtdata2.encode_item(temp | Fmt.FP1632, (-0.5,)) == bytes.fromhex("08 12 06 80000000 FFFF")
+    assert mtdata2.encode_item(temp | Fmt.FLOAT64, (1.0,)) == bytes.fromhex("08 13 08 3FF0000000000000")
+    assert mtdata2.decode_mtdata2(bytes.fromhex("08 12 06 80000000 FFFF 10 20 02 0007")) == {
         0x0812: (-0.5,), 0x1020: 7}
 
 
@@ -71,12 +74,12 @@ def test_configuration_is_118_bytes_with_fields_at_the_documented_offsets() -> N
 
 def test_legacy_layout_sizes() -> None:
     """MT0100P: quaternion + sample counter (the default) is 18 bytes; acc/gyr/mag add 36, status 1."""
-    assert xbus.LegacyLayout(xbus.OutputMode.ORIENTATION, 1).size == 18
-    assert xbus.LegacyLayout(0x0806, 1).size == 55
-    matrix_no_mag = 1 | xbus.OutputSettings.NO_MAG | xbus.OutputSettings.MATRIX
-    assert xbus.LegacyLayout(0x0806, matrix_no_mag).size == 4 * 15 + 3
+    assert mtdata.LegacyLayout(mtdata.OutputMode.ORIENTATION, 1).size == 18
+    assert mtdata.LegacyLayout(0x0806, 1).size == 55
+    matrix_no_mag = 1 | mtdata.OutputSettings.NO_MAG | mtdata.OutputSettings.MATRIX
+    assert mtdata.LegacyLayout(0x0806, matrix_no_mag).size == 4 * 15 + 3
     with pytest.raises(xbus.XbusError):
-        xbus.LegacyLayout(0x4000, 1)  # raw mode is not implemented
+        mtdata.LegacyLayout(0x4000, 1)  # raw mode is not implemented
 
 
 # ---------------------------------------------------------------------------------------- properties
@@ -138,28 +141,28 @@ REAL_IDS = [DataId.QUATERNION, DataId.ACCELERATION, DataId.ROTATION_MATRIX, Data
 TOLERANCE = {Fmt.FLOAT32: 1e-4, Fmt.FP1220: 2.0 ** -20, Fmt.FP1632: 2.0 ** -32, Fmt.FLOAT64: 0.0}
 
 
-@given(st.sampled_from(REAL_IDS), st.sampled_from(list(Fmt)), st.sampled_from(list(xbus.Frame)), st.data())
-def test_real_items_round_trip_in_every_number_format(base: DataId, fmt: Fmt, frame: xbus.Frame,
+@given(st.sampled_from(REAL_IDS), st.sampled_from(list(Fmt)), st.sampled_from(list(mtdata2.Frame)), st.data())
+def test_real_items_round_trip_in_every_number_format(base: DataId, fmt: Fmt, frame: mtdata2.Frame,
                                                       data: st.DataObject) -> None:
-    n = xbus.REAL_COUNT[base]
+    n = mtdata2.REAL_COUNT[base]
     values = tuple(data.draw(st.lists(reals, min_size=n, max_size=n)))
     xdi = base | fmt | frame
-    got = xbus.decode_mtdata2(xbus.encode_mtdata2([(xdi, values), (DataId.PACKET_COUNTER, 65535)]))
+    got = mtdata2.decode_mtdata2(mtdata2.encode_mtdata2([(xdi, values), (DataId.PACKET_COUNTER, 65535)]))
     assert list(got) == [xdi, DataId.PACKET_COUNTER] and got[DataId.PACKET_COUNTER] == 65535
     decoded = got[xdi]
     assert isinstance(decoded, tuple)
     for a, b in zip(decoded, values, strict=True):
         assert math.isclose(a, b, rel_tol=TOLERANCE[fmt], abs_tol=TOLERANCE[fmt])
-    assert xbus.find(got, base) == (xdi, decoded)
+    assert mtdata2.find(got, base) == (xdi, decoded)
 
 
 @given(st.binary(max_size=200))
 def test_mtdata2_decoder_either_parses_or_says_why(junk: bytes) -> None:
     try:
-        items = xbus.decode_mtdata2(junk)
+        items = mtdata2.decode_mtdata2(junk)
     except xbus.XbusError:
         return
-    assert xbus.encode_mtdata2(items.items()) == junk
+    assert mtdata2.encode_mtdata2(items.items()) == junk
 
 
 legacy_settings = st.builds(lambda ts, o, dis, f: ts | o | dis | f, st.sampled_from([0, 1]),
@@ -170,20 +173,20 @@ legacy_settings = st.builds(lambda ts, o, dis, f: ts | o | dis | f, st.sampled_f
 @given(st.integers(0, 31).map(lambda m: sum(b for i, b in enumerate((1, 2, 4, 8, 0x800)) if m >> i & 1)),
        legacy_settings, st.integers(0, 65535), st.data())
 def test_legacy_mtdata_round_trip(mode: int, settings: int, counter: int, data: st.DataObject) -> None:
-    layout = xbus.LegacyLayout(mode, settings)
+    layout = mtdata.LegacyLayout(mode, settings)
     vec = st.tuples(reals, reals, reals)
-    sample = xbus.LegacySample(data.draw(reals), data.draw(vec), data.draw(vec), data.draw(vec),
+    sample = mtdata.LegacySample(data.draw(reals), data.draw(vec), data.draw(vec), data.draw(vec),
                                tuple(data.draw(st.lists(reals, min_size=layout.orientation_count,
                                                         max_size=layout.orientation_count))),
                                (data.draw(st.integers(0, 65535)), data.draw(st.integers(0, 65535))),
                                data.draw(st.integers(0, 255)), counter)
-    raw = xbus.encode_mtdata(layout, sample)
+    raw = mtdata.encode_mtdata(layout, sample)
     assert len(raw) == layout.size
-    back = xbus.decode_mtdata(layout, raw)
-    assert xbus.encode_mtdata(layout, back) == raw  # float32/fp12.20 rounding happens once
+    back = mtdata.decode_mtdata(layout, raw)
+    assert mtdata.encode_mtdata(layout, back) == raw  # float32/fp12.20 rounding happens once
     assert (back.sample_counter == counter) == bool(settings & 1)
     with pytest.raises(xbus.XbusError):
-        xbus.decode_mtdata(layout, raw + b"\0")
+        mtdata.decode_mtdata(layout, raw + b"\0")
 
 
 @given(st.lists(st.tuples(st.integers(0, 0xFFFF), st.integers(0, 0xFFFF)), max_size=32))

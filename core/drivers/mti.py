@@ -14,7 +14,11 @@ from dataclasses import dataclass, field
 
 from core.drivers.serialport import SerialLike, open_port, read_some
 from core.protocols import xbus
-from core.protocols.xbus import DataId, ErrorCode, Mid, OutputMode, OutputSettings
+from core.protocols import xbus_mtdata as mtdata
+from core.protocols import xbus_mtdata2 as mtdata2
+from core.protocols.xbus import ErrorCode, Mid
+from core.protocols.xbus_mtdata import OutputMode, OutputSettings
+from core.protocols.xbus_mtdata2 import DataId
 
 Reals = tuple[float, ...]
 
@@ -98,7 +102,7 @@ class MtiDriver:
         self.decoder = xbus.XbusDecoder()
         self.stats = MtiStats()
         self.info: DeviceInfo | None = None
-        self._layout: xbus.LegacyLayout | None = None
+        self._layout: mtdata.LegacyLayout | None = None
         self._period = 0.0  # s per sample counter step (legacy)
         self._step = 1  # expected counter step
         self._counter = _Unwrap(16)
@@ -165,7 +169,7 @@ class MtiDriver:
         return info
 
     def _configure_legacy(self, device_id: int, product: str, fw: tuple[int, ...]) -> DeviceInfo:
-        period = max(xbus.LEGACY_MIN_PERIOD, round(xbus.LEGACY_PERIOD_HZ / self.rate_hz))
+        period = max(mtdata.LEGACY_MIN_PERIOD, round(mtdata.LEGACY_PERIOD_HZ / self.rate_hz))
         self._transact(Mid.OUTPUT_MODE, struct.pack(">H", LEGACY_MODE))
         self._transact(Mid.OUTPUT_SETTINGS, struct.pack(">I", LEGACY_SETTINGS))
         self._transact(Mid.PERIOD, struct.pack(">H", period))
@@ -173,10 +177,10 @@ class MtiDriver:
         # Decode by what the device says it will send, not by what was asked.
         try:
             conf = xbus.decode_configuration(self._transact(Mid.REQ_CONFIGURATION).data)
-            self._layout = xbus.LegacyLayout(conf.output_mode, conf.output_settings)
+            self._layout = mtdata.LegacyLayout(conf.output_mode, conf.output_settings)
         except xbus.XbusError as exc:
             raise MtiError(f"ReqConfiguration: {exc}") from exc
-        self._period = conf.period / xbus.LEGACY_PERIOD_HZ
+        self._period = conf.period / mtdata.LEGACY_PERIOD_HZ
         self._step = conf.skip_factor + 1
         return DeviceInfo(device_id, product, fw, False, 1.0 / (self._period * self._step))
 
@@ -211,7 +215,7 @@ class MtiDriver:
         if msg.mid == Mid.MTDATA2:
             return self._mtdata2(msg.data)
         if msg.mid == Mid.MTDATA and self._layout is not None:
-            s = xbus.decode_mtdata(self._layout, msg.data)
+            s = mtdata.decode_mtdata(self._layout, msg.data)
             if s.sample_counter is None:
                 raise xbus.XbusError("legacy MTData without a sample counter")
             counter, step = self._counter(s.sample_counter)
@@ -225,7 +229,7 @@ class MtiDriver:
         return None
 
     def _mtdata2(self, data: bytes) -> ImuSample:
-        items = xbus.by_base(xbus.decode_mtdata2(data))
+        items = mtdata2.by_base(mtdata2.decode_mtdata2(data))
 
         def reals(data_id: int, n: int) -> tuple[float, ...] | None:
             v = items.get(data_id)
