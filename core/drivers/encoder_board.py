@@ -109,12 +109,12 @@ class EncoderBoardDriver:
     def configure(self) -> eb.Identity:
         try:
             ident = eb.decode_identity(self._await(eb.encode_identify(), eb.Type.IDENTITY).payload)
+            if ident.protocol != eb.VERSION or ident.channels != eb.CHANNELS:
+                raise BoardError(f"board speaks protocol {ident.protocol} with {ident.channels} channels; "
+                                 f"this driver needs protocol {eb.VERSION} with {eb.CHANNELS}")
+            reply = eb.decode_reply(self._await(eb.encode_set_rate(self.rate_hz), eb.Type.REPLY).payload)
         except eb.ProtocolError as exc:
             raise BoardError(str(exc)) from exc
-        if ident.protocol != eb.VERSION or ident.channels != eb.CHANNELS:
-            raise BoardError(f"board speaks protocol {ident.protocol} with {ident.channels} channels; "
-                             f"this driver needs protocol {eb.VERSION} with {eb.CHANNELS}")
-        reply = eb.decode_reply(self._await(eb.encode_set_rate(self.rate_hz), eb.Type.REPLY).payload)
         if reply.command != eb.Type.SET_RATE or reply.status != eb.Status.OK:
             raise BoardError(f"SET_RATE {self.rate_hz} Hz refused with status {reply.status}")
         self.identity = ident

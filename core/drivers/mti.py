@@ -116,9 +116,9 @@ class MtiDriver:
         self.port.close()
 
     # -------------------------------------------------------------------------------- configuration
-    def _transact(self, mid: int, data: bytes = b"", expect: int | None = None) -> xbus.Message:
-        """Send one message and wait for its reply; Error replies raise MtiError with the code."""
-        want = xbus.ack_of(mid) if expect is None else expect
+    def _transact(self, mid: int, data: bytes = b"") -> xbus.Message:
+        """Send one message and wait for its reply (MID + 1); an Error reply raises MtiReplyError."""
+        want = xbus.ack_of(mid)
         self.port.write(xbus.encode(xbus.Message(mid, data)))
         idle = 0
         while idle < self.idle_reads:
