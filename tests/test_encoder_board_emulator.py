@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pytest
 import serial
 
 from core.description import load
-from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample, raw_angle
+from core.drivers.encoder_board import BoardError, EncoderBoardDriver, EncoderSample, raw_angle
+from core.drivers.serialport import open_port
 from core.protocols import encoder_board as eb
 from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
 from firmware_emulators.mae2 import ACCURACY, TRANSITION_NOISE
+from hil.pty import PtyPort
+from hil.realtime import run_serial_realtime
 
 JOINTS = load().linkage.joints
 DT = 0.0005
@@ -160,3 +164,28 @@ def test_driver_survives_garbage_and_counts() -> None:
     assert drv.decoder.stats.bad_checksum >= 1 and drv.decoder.stats.dropped_bytes > 0
     assert drv.stats.malformed == 1 and drv.stats.unknown_version == 1
     assert drv.stats.gaps == 1 and drv.stats.missed == 1
+
+
+def test_driver_reports_a_rate_the_board_refuses() -> None:
+    stop = threading.Event()
+    board = EncoderBoard(seed=10)
+    with PtyPort() as port:
+        runner = threading.Thread(target=run_serial_realtime, args=(board, port, still([1.0] * 8), stop))
+        runner.start()
+        drv = EncoderBoardDriver(open_port(port.slave_path, eb.BAUDRATE), JOINTS, rate_hz=600)
+        try:
+            with pytest.raises(BoardError, match="SET_RATE 600 Hz refused with status 2"):
+                drv.configure()
+        finally:
+            stop.set()
+            runner.join()
+            drv.close()
+    assert board.rate == 250
+
+
+def test_driver_says_so_when_nothing_answers() -> None:
+    with PtyPort() as port:
+        drv = EncoderBoardDriver(open_port(port.slave_path, eb.BAUDRATE, timeout=0.01), JOINTS, idle_reads=3)
+        with pytest.raises(BoardError, match="no answer"):
+            drv.configure()
+        drv.close()

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import serial
 
-from core.drivers.mti import MtiDriver
+from core.drivers.mti import MtiDriver, MtiError
+from core.drivers.serialport import open_port
 from core.protocols import xbus
 from core.protocols import xbus_mtdata as mtdata
 from core.protocols import xbus_mtdata2 as mtdata2
@@ -18,6 +19,7 @@ from core.protocols.xbus import ErrorCode, Mid
 from core.protocols.xbus_mtdata2 import DataId, Fmt
 from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import BOOT_TIME, WAKEUP_WINDOW, MtiEmulator
+from hil.pty import PtyPort
 
 DT = 0.001
 
@@ -269,3 +271,11 @@ def test_every_mtdata2_item_agrees_with_the_others() -> None:
     assert items[DataId.SAMPLE_TIME_FINE] // 10_000 == items[DataId.SAMPLE_TIME_COARSE]
     status = items[DataId.STATUS_WORD]
     assert status & 0x3 == 0x3 and items[DataId.STATUS_BYTE] == status & 0xFF  # self-test, orientation ok
+
+
+def test_driver_says_so_when_no_mti_answers() -> None:
+    with PtyPort() as port:
+        drv = MtiDriver(open_port(port.slave_path, 115200, timeout=0.01), idle_reads=3)
+        with pytest.raises(MtiError, match="GOTO_CONFIG: no reply"):
+            drv.configure()
+        drv.close()
