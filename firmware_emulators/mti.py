@@ -103,7 +103,7 @@ class Settings:
 class MtiEmulator:
     """SerialDevice for one MTi. Power-up is at harness time `power_on`."""
 
-    def __init__(self, model: str | MtiModel = "mti-300", *, seed: int = 0, clock_ppm: float = 0.0,
+    def __init__(self, model: str | MtiModel = "mti-1g", *, seed: int = 0, clock_ppm: float = 0.0,
                  power_on: float = 0.0) -> None:
         self.model = MODELS[model] if isinstance(model, str) else model
         self.imu = ImuModel(self.model.errors, seed)

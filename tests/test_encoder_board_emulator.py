@@ -189,3 +189,14 @@ def test_driver_says_so_when_nothing_answers() -> None:
         with pytest.raises(BoardError, match="no answer"):
             drv.configure()
         drv.close()
+
+
+def test_driver_unwraps_sequence_and_board_time() -> None:
+    """The sequence wraps at 2^16 and the microsecond timestamp at 2^32 (71.6 min)."""
+    def frame(i: int) -> bytes:
+        return eb.encode_sample(eb.Sample((65534 + i) % 65536, (2 ** 32 - 6000 + 4000 * i) % 2 ** 32, 0, 0,
+                                          0xFF, (2049,) * 8, (2049,) * 8, (10,) * 8))
+    samples = driver().feed(b"".join(frame(i) for i in range(4)))
+    assert [s.seq for s in samples] == [65534, 65535, 65536, 65537]
+    assert np.allclose(np.diff([s.t for s in samples]), 0.004)
+    assert all(p == 2048 for s in samples for p in s.position)

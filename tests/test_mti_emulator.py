@@ -279,3 +279,15 @@ def test_driver_says_so_when_no_mti_answers() -> None:
         with pytest.raises(MtiError, match="GOTO_CONFIG: no reply"):
             drv.configure()
         drv.close()
+
+
+def test_driver_unwraps_the_packet_counter_and_sample_time() -> None:
+    """PacketCounter wraps at 2^16 and SampleTimeFine at 2^32 ticks (119 h): no gap, time goes on."""
+    def packet(pc: int, stf: int) -> bytes:
+        return xbus.encode(Mid.MTDATA2, mtdata2.encode_mtdata2([(DataId.PACKET_COUNTER, pc),
+                                                                (DataId.SAMPLE_TIME_FINE, stf)]))
+    start = 2 ** 32 - 200
+    stream = b"".join(packet((65534 + i) % 65536, (start + 100 * i) % 2 ** 32) for i in range(4))
+    samples = MtiDriver(serial.serial_for_url("loop://")).feed(stream)
+    assert [s.counter for s in samples] == [65534, 65535, 65536, 65537]
+    assert np.allclose(np.diff([s.t for s in samples]), 0.01) and samples[-1].t > 2 ** 32 / 10_000

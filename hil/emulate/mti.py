@@ -36,7 +36,8 @@ def swaying_hand(t: float) -> ImuTruth:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--link", help="also make this path a symlink to the pty")
-    p.add_argument("--model", choices=sorted(MODELS), default="mti-300", help="MTi generation")
+    p.add_argument("--model", choices=sorted(MODELS), default="mti-1g",
+                   help="MTi generation (default: the first-generation MTi of the 2012 paper)")
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed")
     p.add_argument("--clock-ppm", type=float, default=0.0, help="device crystal error")
 
