@@ -1,0 +1,170 @@
+"""Timestamp-ordered fusion front end: IMU (100 Hz) and linkage encoder (250 Hz) samples -> the hand EKF.
+
+Time comes only from the samples' timestamps (one time base, seconds). Samples wait `reorder_window`
+seconds behind the newest timestamp seen, then run in timestamp order; a sample older than the filter's
+time is dropped and counted as late, a repeated (stream, timestamp) as a duplicate.
+A missing stream degrades the filter and is reported in `Health.mode`:
+- "fused": both streams fresh;
+- "update_only": no IMU, the prediction between linkage samples assumes no acceleration and no rotation;
+- "prediction_only": no linkage, IMU dead reckoning for at most `max_coast` s, then no estimate;
+- "none": neither.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from core.description import RobotDescription, wrap_pi
+from core.ekf import HandEkf, Mode
+from core.kinematics import Chain, body_velocity
+from core.rotations import Vec3, matrix_to_quat, quat_to_matrix
+
+IMU, ENCODERS = 0, 1
+
+
+@dataclass
+class Health:
+    mode: str = "none"
+    imu_samples: int = 0
+    encoder_samples: int = 0
+    late: int = 0
+    duplicates: int = 0
+    rejected_updates: int = 0  # innovation covariance not positive definite
+
+
+@dataclass(frozen=True)
+class HandEstimate:
+    t: float
+    position: Vec3  # base frame (m)
+    velocity: Vec3  # body frame (m/s)
+    quaternion: tuple[float, float, float, float]  # body -> base
+    mode: str
+
+
+@dataclass(order=True)
+class _Sample:
+    t: float
+    seq: int
+    stream: int = field(compare=False)
+    data: tuple[tuple[float, ...], tuple[float, ...]] = field(compare=False)
+
+
+class HandFusion:
+    def __init__(self, desc: RobotDescription, mode: Mode = "discrete", *, reorder_window: float = 0.02,
+                 imu_timeout: float = 0.05, encoder_timeout: float = 0.05, max_coast: float = 0.25,
+                 rate_window: float = 0.02) -> None:
+        self.chain = Chain.from_linkage(desc.linkage)
+        self.ekf = HandEkf(desc.ekf, desc.imu_rate_hz, mode)
+        self.reorder_window = reorder_window
+        self.imu_timeout = imu_timeout
+        self.encoder_timeout = encoder_timeout
+        self.max_coast = max_coast
+        self.rate_window = rate_window
+        self.health = Health()
+        self._heap: list[_Sample] = []
+        self._pending: set[tuple[int, float]] = set()
+        self._seq = 0
+        self._newest = -math.inf
+        self._t = -math.inf  # the filter's time
+        self._last = [-math.inf, -math.inf]  # last processed timestamp per stream
+        self._imu: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        self._joints: deque[tuple[float, tuple[float, ...]]] = deque()
+        self.initialised = False
+
+    # -- input -----------------------------------------------------------------------------------------
+    def add_imu(self, t: float, specific_force: Sequence[float], rate: Sequence[float]) -> None:
+        """An IMU sample: specific force (m/s^2) and angular rate (rad/s) in the handle frame."""
+        self._add(IMU, t, (tuple(map(float, specific_force)), tuple(map(float, rate))))
+
+    def add_joints(self, t: float, angles: Sequence[float]) -> None:
+        """A linkage sample: the 8 joint angles (rad, from DhJoint.theta_from_raw)."""
+        if len(angles) != self.chain.n:
+            raise ValueError(f"expected {self.chain.n} joint angles, got {len(angles)}")
+        self._add(ENCODERS, t, (tuple(map(float, angles)), ()))
+
+    def _add(self, stream: int, t: float, data: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
+        key = (stream, t)
+        if key in self._pending or t == self._last[stream]:
+            self.health.duplicates += 1
+            return
+        if t < self._t or not math.isfinite(t):
+            self.health.late += 1
+            return
+        self._pending.add(key)
+        self._seq += 1
+        heapq.heappush(self._heap, _Sample(t, self._seq, stream, data))
+        self._newest = max(self._newest, t)
+        self._run(self._newest - self.reorder_window)
+
+    def flush(self) -> None:
+        """Process every waiting sample (end of a recording)."""
+        self._run(math.inf)
+
+    def _run(self, until: float) -> None:
+        while self._heap and self._heap[0].t <= until:
+            s = heapq.heappop(self._heap)
+            self._pending.discard((s.stream, s.t))
+            self._last[s.stream] = s.t
+            if s.stream == IMU:
+                self._on_imu(s.t, s.data)
+            else:
+                self._on_joints(s.t, s.data[0])
+
+    # -- processing ------------------------------------------------------------------------------------
+    def _on_imu(self, t: float, data: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
+        self.health.imu_samples += 1
+        if self.initialised:
+            self.ekf.predict(data[0], data[1], t - self._t)
+            self._t = t
+        self._imu = data
+
+    def _joint_rates(self, t: float, q: tuple[float, ...]) -> list[float]:
+        hist = self._joints
+        hist.append((t, q))
+        while len(hist) > 2 and t - hist[1][0] >= self.rate_window:
+            hist.popleft()
+        t0, q0 = hist[0]
+        if t - t0 <= 0.0:
+            return [0.0] * len(q)
+        return [wrap_pi(a - b) / (t - t0) for a, b in zip(q, q0, strict=True)]
+
+    def _on_joints(self, t: float, q: tuple[float, ...]) -> None:
+        self.health.encoder_samples += 1
+        if self._joints and t - self._joints[-1][0] > self.encoder_timeout:
+            self._joints.clear()  # a gap: do not difference across it
+        pose, vb = body_velocity(self.chain, q, self._joint_rates(t, q))
+        quat = matrix_to_quat(pose.R)
+        if not self.initialised:
+            self.ekf.initialise(pose.p, quat, vb)
+            self.initialised = True
+            self._t = t
+            return
+        if self._imu is not None and t - self._last[IMU] <= self.imu_timeout:
+            self.ekf.predict(self._imu[0], self._imu[1], t - self._t)  # hold the last IMU sample
+        else:
+            R = quat_to_matrix(self.ekf.quaternion)  # no IMU: constant velocity, f cancels gravity
+            g = self.ekf.gz
+            self.ekf.predict((-R[6] * g, -R[7] * g, -R[8] * g), (0.0, 0.0, 0.0), t - self._t)
+        self._t = t
+        if self.ekf.update(pose.p, vb, quat) < 0.0:
+            self.health.rejected_updates += 1
+
+    # -- output ----------------------------------------------------------------------------------------
+    def estimate(self) -> HandEstimate | None:
+        """The latest hand estimate, or None before the first linkage sample or after `max_coast` without one.
+        Freshness is judged against the newest sensor timestamp seen."""
+        now = self._newest
+        imu_ok = now - self._last[IMU] <= self.imu_timeout
+        enc_ok = now - self._last[ENCODERS] <= self.encoder_timeout
+        mode = ("fused" if imu_ok else "update_only") if enc_ok else ("prediction_only" if imu_ok else "none")
+        self.health.mode = mode
+        if not self.initialised or now - self._last[ENCODERS] > self.max_coast:
+            return None
+        x = self.ekf.x
+        return HandEstimate(self._t, (float(x[0]), float(x[1]), float(x[2])),
+                            (float(x[3]), float(x[4]), float(x[5])),
+                            (float(x[6]), float(x[7]), float(x[8]), float(x[9])), mode)
