@@ -155,7 +155,6 @@ def solve_ik(chain: Chain, target: Pose, seed: ArrayLike, *, tol: float = 1e-10,
     continuous when each is seeded with the previous one.
     """
     q = np.clip(np.asarray(seed, dtype=float), chain.lower, chain.upper)
-    lam2 = damping * damping
     eye6 = np.eye(6)
     err = np.zeros(6)
     for it in range(1, max_iter + 1):
@@ -164,7 +163,9 @@ def solve_ik(chain: Chain, target: Pose, seed: ArrayLike, *, tol: float = 1e-10,
         if float(err @ err) < tol * tol:
             return IkResult(q, True, it - 1, math.sqrt(float(err[:3] @ err[:3])),
                             math.sqrt(float(err[3:] @ err[3:])))
-        step = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * eye6, err)
+        # damping fades with the error: robust far away, Gauss-Newton (fast) near the solution
+        lam = damping * min(1.0, math.sqrt(float(err @ err)) / 0.05)
+        step = jac.T @ np.linalg.solve(jac @ jac.T + (lam * lam + 1e-12) * eye6, err)
         q = np.clip(q + step, chain.lower, chain.upper)
     return IkResult(q, False, max_iter, math.sqrt(float(err[:3] @ err[:3])),
                     math.sqrt(float(err[3:] @ err[3:])))

@@ -34,8 +34,8 @@ class Reason(enum.Enum):
     NO_SKELETON = "no_skeleton"
     NO_HAND = "no_hand"
     GRIP_LOST = "grip_lost"
-    BENT_WAIST = "bent_waist"
     HAND_BELOW_TORSO = "hand_below_torso"
+    BENT_WAIST = "bent_waist"
 
 
 @dataclass(frozen=True, slots=True)
@@ -149,10 +149,10 @@ class OutputRules:
             reason = Reason.NO_SKELETON
         elif g.d_sh > self.reach:
             reason = Reason.GRIP_LOST
-        elif not g.theta_v < self.theta_v_limit:
-            reason = Reason.BENT_WAIST
         elif not hand[2] > skel.torso[2]:
             reason = Reason.HAND_BELOW_TORSO
+        elif not g.theta_v < self.theta_v_limit:
+            reason = Reason.BENT_WAIST
         else:
             return Output(g.d_sh - self.trim_speed, g.theta_h - self.trim_turn, o_d, Reason.LIVE, g)
         return Output(0.0, 0.0, o_d, reason, g)
