@@ -104,14 +104,13 @@ def sandwich(F: FloatArray, P: FloatArray, qd: FloatArray) -> FloatArray:
 
 
 @jit
-def predict_discrete(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float,
-                     qd: FloatArray) -> FloatArray:
-    """Nonlinear propagation of x (in place); returns F P F^T + Q, F = I + A dt with the exact q block."""
+def step(x: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float) -> FloatArray:
+    """Nonlinear propagation of x over dt (in place); returns F = I + A dt with the exact quaternion block
+    (q_{k+1} = q_k (x) exp(w dt / 2), linear in q_k), projected on the tangent space of unit q."""
     A = np.empty((10, 10))
     xdot = np.empty(6)
     dynamics(x, f, w, gz, A, xdot)
     F = np.eye(10) + A * dt
-    # exact q block: q_{k+1} = q_k (x) exp(w dt / 2)
     wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     half = 0.5 * wn * dt
     k = 0.5 * dt if wn < 1e-12 else math.sin(half) / wn
@@ -124,7 +123,20 @@ def predict_discrete(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray,
     x[9] = q0 * e3 + q1 * e2 - q2 * e1 + q3 * e0
     normalise_q(x)
     x[0:6] += xdot * dt
-    return sandwich(F, P, qd)
+    # q lives on the unit sphere: F is the Jacobian of the step with q normalised on the way in and out,
+    # so the radial direction (no degree of freedom) carries no spurious information (NEES test).
+    pin = np.eye(4) - np.outer(np.array([q0, q1, q2, q3]), np.array([q0, q1, q2, q3]))
+    pout = np.eye(4) - np.outer(x[6:10], x[6:10])
+    F[:, 6:10] = F[:, 6:10].copy() @ pin
+    F[6:10, :] = pout @ F[6:10, :].copy()
+    return F
+
+
+@jit
+def predict_discrete(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float,
+                     qd: FloatArray) -> FloatArray:
+    """The discrete EKF's prediction: x in place, returns F P F^T + Q."""
+    return sandwich(step(x, f, w, dt, gz), P, qd)
 
 
 @jit
