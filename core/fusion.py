@@ -48,8 +48,8 @@ class HandEstimate:
 @dataclass(order=True)
 class _Sample:
     t: float
+    stream: int  # equal timestamps: the IMU first, so the order never depends on arrival
     seq: int
-    stream: int = field(compare=False)
     data: tuple[tuple[float, ...], tuple[float, ...]] = field(compare=False)
 
 
@@ -96,7 +96,7 @@ class HandFusion:
             return
         self._pending.add(key)
         self._seq += 1
-        heapq.heappush(self._heap, _Sample(t, self._seq, stream, data))
+        heapq.heappush(self._heap, _Sample(t, stream, self._seq, data))
         self._newest = max(self._newest, t)
         self._run(self._newest - self.reorder_window)
 

@@ -21,8 +21,11 @@ from core.rotations import quat_exp, quat_mul, quat_to_matrix
 
 DESC = description.load()
 vec3 = arrays(np.float64, 3, elements=st.floats(-5, 5))
-unit_q = arrays(np.float64, 4, elements=st.floats(-1, 1)).filter(lambda v: np.linalg.norm(v) > 0.2).map(
-    lambda v: v / np.linalg.norm(v))
+unit_q = (
+    arrays(np.float64, 4, elements=st.floats(-1, 1))
+    .filter(lambda v: np.linalg.norm(v) > 0.2)
+    .map(lambda v: v / np.linalg.norm(v))
+)
 
 
 def continuous_f(x: np.ndarray, f: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -44,8 +47,9 @@ def numeric_jacobian(fun, x: np.ndarray, h: float = 1e-6) -> np.ndarray:  # type
 
 @given(vec3, vec3, unit_q, vec3, vec3, st.floats(1e-3, 0.05))
 @settings(max_examples=60, deadline=None)
-def test_transition_matrix_is_the_jacobian_of_the_discrete_step(p: np.ndarray, v: np.ndarray, q: np.ndarray,
-                                                                f: np.ndarray, w: np.ndarray, dt: float) -> None:
+def test_transition_matrix_is_the_jacobian_of_the_discrete_step(
+    p: np.ndarray, v: np.ndarray, q: np.ndarray, f: np.ndarray, w: np.ndarray, dt: float
+) -> None:
     x = np.concatenate([p, v, q])
 
     def stepped(xx: np.ndarray) -> np.ndarray:
@@ -60,8 +64,9 @@ def test_transition_matrix_is_the_jacobian_of_the_discrete_step(p: np.ndarray, v
 
 @given(vec3, vec3, unit_q, vec3, vec3)
 @settings(max_examples=40, deadline=None)
-def test_paper_mode_is_the_literal_procedure(p: np.ndarray, v: np.ndarray, q: np.ndarray, f: np.ndarray,
-                                             w: np.ndarray) -> None:
+def test_paper_mode_is_the_literal_procedure(
+    p: np.ndarray, v: np.ndarray, q: np.ndarray, f: np.ndarray, w: np.ndarray
+) -> None:
     x = np.concatenate([p, v, q])
     A = numeric_jacobian(lambda xx: continuous_f(xx, f, w), x)
     k = HandEkf(DESC.ekf, DESC.imu_rate_hz, mode="paper")
@@ -74,20 +79,29 @@ def test_paper_mode_is_the_literal_procedure(p: np.ndarray, v: np.ndarray, q: np
     assert np.allclose(k.P, A @ P0 @ A.T + np.diag(k.q_step), atol=1e-6)  # step (5): no dt
 
 
-def ekf_with(p0: float = 1.0, q: tuple[float, float, float] = DESC.ekf.q,
-             r: tuple[float, float, float] = DESC.ekf.r) -> HandEkf:
+def ekf_with(
+    p0: float = 1.0, q: tuple[float, float, float] = DESC.ekf.q, r: tuple[float, float, float] = DESC.ekf.r
+) -> HandEkf:
     return HandEkf(EkfNoise((p0, p0, p0), q, r), 100.0)
 
 
-ops = st.lists(st.one_of(
-    st.tuples(st.just("predict"), vec3.map(lambda a: a * 4), vec3, st.floats(0.0, 0.05)),
-    st.tuples(st.just("update"), vec3.map(lambda a: a / 5), vec3, unit_q.map(lambda q: q * np.sign(q[1] + 0.1)))),
-    min_size=1, max_size=60)
+ops = st.lists(
+    st.one_of(
+        st.tuples(st.just("predict"), vec3.map(lambda a: a * 4), vec3, st.floats(0.0, 0.05)),
+        st.tuples(
+            st.just("update"), vec3.map(lambda a: a / 5), vec3, unit_q.map(lambda q: q * np.sign(q[1] + 0.1))
+        ),
+    ),
+    min_size=1,
+    max_size=60,
+)
 
 
 @given(ops)
 @settings(max_examples=60, deadline=None)
-def test_covariance_stays_symmetric_psd_and_q_unit(seq: list[tuple[str, np.ndarray, np.ndarray, object]]) -> None:
+def test_covariance_stays_symmetric_psd_and_q_unit(
+    seq: list[tuple[str, np.ndarray, np.ndarray, object]],
+) -> None:
     k = HandEkf(DESC.ekf, DESC.imu_rate_hz)
     k.initialise((0.1, -0.2, 0.3), (1.0, 0.0, 0.0, 0.0))
     for op, a, b, c in seq:
@@ -119,7 +133,7 @@ class Trajectory:
 
     def imu(self, t: float, h: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
         acc = (self.p(t + h) - 2 * self.p(t) + self.p(t - h)) / (h * h)
-        f = self.rot(t).inv().apply(acc + [0, 0, GRAVITY])
+        f = self.rot(t).inv().apply(acc + np.array([0, 0, GRAVITY]))
         w = (self.rot(t - h).inv() * self.rot(t + h)).as_rotvec() / (2 * h)
         return f, w
 
@@ -140,13 +154,18 @@ def test_dead_reckoning_follows_a_physical_trajectory() -> None:
     assert min(np.linalg.norm(k.x[6:] - tr.q(1.0)), np.linalg.norm(k.x[6:] + tr.q(1.0))) < 1e-4
 
 
-@pytest.mark.parametrize("noise", [DESC.ekf, EkfNoise((1.0, 1.0, 1.0), (0.0, 1e-4, 1e-7), (1e-4, 1e-3, 1e-4))],
-                         ids=["description-defaults", "tight"])
+@pytest.mark.parametrize(
+    "noise",
+    [DESC.ekf, EkfNoise((1.0, 1.0, 1.0), (0.0, 1e-4, 1e-7), (1e-4, 1e-3, 1e-4))],
+    ids=["description-defaults", "tight"],
+)
 def test_converges_on_noise_free_data_from_a_wrong_start(noise: EkfNoise) -> None:
     tr = Trajectory()
     k = HandEkf(noise, 100.0)
     wrong_q = quat_mul(tr.q(0.0), quat_exp((0.1, -0.1, 0.12)))
-    k.initialise(tr.p(0.0) + [0.05, -0.04, 0.03], wrong_q, tr.v_body(0.0) + [0.2, 0.1, -0.1])
+    k.initialise(
+        tr.p(0.0) + np.array([0.05, -0.04, 0.03]), wrong_q, tr.v_body(0.0) + np.array([0.2, 0.1, -0.1])
+    )
     dt = 0.01
     for i in range(1, 3001):
         t = i * dt
@@ -173,12 +192,17 @@ def mean_nees(r_filter_scale: float, runs: int = 25, steps: int = 200) -> float:
     q = (0.0, (sf * dt) ** 2, (sw * dt / 2) ** 2)
     total, n = 0.0, 0
     for _ in range(runs):
-        x = np.array([0.1, 0.2, -0.1, 0.0, 0.0, 0.0, *Rotation.random(random_state=rng).as_quat()[[3, 0, 1, 2]]])
+        x = np.array(
+            [0.1, 0.2, -0.1, 0.0, 0.0, 0.0, *Rotation.random(random_state=rng).as_quat()[[3, 0, 1, 2]]]
+        )
 
         def measure(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             dq = quat_exp(rng.normal(0, 2 * math.sqrt(r[2]), 3))
-            return (x[:3] + rng.normal(0, math.sqrt(r[0]), 3), x[3:6] + rng.normal(0, math.sqrt(r[1]), 3),
-                    np.array(quat_mul(x[6:], dq)) * rng.choice([-1, 1]))
+            return (
+                x[:3] + rng.normal(0, math.sqrt(r[0]), 3),
+                x[3:6] + rng.normal(0, math.sqrt(r[1]), 3),
+                np.array(quat_mul(x[6:], dq)) * rng.choice([-1, 1]),
+            )
 
         k = HandEkf(EkfNoise((1, 1, 1), q, tuple(v * r_filter_scale for v in r)), 1 / dt)  # type: ignore[arg-type]
         zp, zv, zq = measure(x)

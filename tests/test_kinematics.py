@@ -24,8 +24,9 @@ joints = arrays(np.float64, 8, elements=st.floats(-math.radians(150), math.radia
 def dh_matrix(theta: float, alpha: float, a: float, d: float) -> np.ndarray:
     """Plain 4x4 standard DH matrix, Rz(theta) Tz(d) Tx(a) Rx(alpha), written out independently."""
     ct, st_, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st_ * ca, st_ * sa, a * ct], [st_, ct * ca, -ct * sa, a * st_], [0, sa, ca, d],
-                     [0, 0, 0, 1]])
+    return np.array(
+        [[ct, -st_ * ca, st_ * sa, a * ct], [st_, ct * ca, -ct * sa, a * st_], [0, sa, ca, d], [0, 0, 0, 1]]
+    )
 
 
 def chained(q: np.ndarray) -> np.ndarray:
@@ -131,10 +132,14 @@ def test_quaternion_matrix_round_trip(v: np.ndarray) -> None:
     back = matrix_to_quat(quat_to_matrix(q))
     assert np.allclose(back, q, atol=1e-9) or np.allclose(back, -q, atol=1e-9)
     # scipy uses [x, y, z, w] and active body -> world rotation matrices like ours
-    assert np.allclose(as_array(quat_to_matrix(q)), Rotation.from_quat([*q[1:], q[0]]).as_matrix(), atol=1e-12)
+    assert np.allclose(
+        as_array(quat_to_matrix(q)), Rotation.from_quat([*q[1:], q[0]]).as_matrix(), atol=1e-12
+    )
 
 
-@given(arrays(np.float64, 8, elements=st.floats(-2.0, 2.0)), arrays(np.float64, 8, elements=st.floats(-0.1, 0.1)))
+@given(
+    arrays(np.float64, 8, elements=st.floats(-2.0, 2.0)), arrays(np.float64, 8, elements=st.floats(-0.1, 0.1))
+)
 @settings(max_examples=30, deadline=None)
 def test_ik_reaches_a_reachable_pose_within_the_limits(q: np.ndarray, offset: np.ndarray) -> None:
     target = fk(CHAIN, q)

@@ -1,4 +1,4 @@
-"""`lead-hil paper-test1 --out DIR`: section 4.2's first test replayed through the core (FK -> EKF -> outputs).
+"""`lead-hil paper-test1 --out DIR`: section 4.2's first test replayed through the core (FK, EKF, outputs).
 
 Writes DIR/paper_test1.csv (one row per output tick) and DIR/paper_test1.png (like Figures 11-12).
 """
@@ -45,14 +45,28 @@ def plot(path: Path, rep: Replay) -> None:
     tick = np.arange(len(rep.rows))
     reason = [r[-1] for r in rep.rows]
     fig, axes = plt.subplots(4, 1, figsize=(13, 11), sharex=True, constrained_layout=True)
-    fig.suptitle("Paper test 1 replayed: hand -> linkage encoders + IMU -> FK -> EKF -> outputs (50 Hz ticks)")
+    fig.suptitle(
+        "Paper test 1 replayed: hand -> linkage encoders + IMU -> FK -> EKF -> outputs (50 Hz ticks)"
+    )
 
     def shade(ax: Any, label: bool = False) -> None:
-        for name, colour in (("bent_waist", "tab:orange"), ("hand_below_torso", "tab:gray"),
-                             ("not_started", "tab:purple")):
+        for name, colour in (
+            ("bent_waist", "tab:orange"),
+            ("hand_below_torso", "tab:gray"),
+            ("not_started", "tab:purple"),
+        ):
             on = np.array([r == name for r in reason])
-            ax.fill_between(tick, 0, 1, where=on, transform=ax.get_xaxis_transform(), color=colour,
-                            alpha=0.15, lw=0, label=f"gated: {name}" if label else None)
+            ax.fill_between(
+                tick,
+                0,
+                1,
+                where=on,
+                transform=ax.get_xaxis_transform(),
+                color=colour,
+                alpha=0.15,
+                lw=0,
+                label=f"gated: {name}" if label else None,
+            )
         ax.grid(alpha=0.3)
 
     ax = axes[0]
@@ -99,11 +113,12 @@ def summary(rep: Replay) -> list[str]:
     rms = 1000 * float(np.sqrt(np.mean(np.sum((est[ok] - rep.true_hand[ok]) ** 2, axis=1))))
     rms_fk = 1000 * float(np.sqrt(np.mean(np.sum((rep.linkage_hand[ok] - rep.true_hand[ok]) ** 2, axis=1))))
     reasons = Counter(str(r[-1]) or "live" for r in rep.rows)
-    bend = [str(r[-1]) for r in rep.rows[BEND[0] + 10:BEND[1] - 10]]
+    bend = [str(r[-1]) for r in rep.rows[BEND[0] + 10 : BEND[1] - 10]]
     o_d = np.array([r[COLUMNS.index("O_D")] for r in rep.rows], dtype=float)
     h = rep.health
     return [
-        f"ticks: {len(rep.rows)} at {TICK_HZ:g} Hz; " + ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())),
+        f"ticks: {len(rep.rows)} at {TICK_HZ:g} Hz; "
+        + ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())),
         f"bent-waist window (ticks {BEND[0]}-{BEND[1]}): outputs gated in {bend.count('bent_waist')}"
         f" of {len(bend)} inner ticks",
         f"hand position RMS error vs truth: EKF {rms:.1f} mm, linkage FK alone {rms_fk:.1f} mm",

@@ -2,9 +2,9 @@
 
 Ticks are output cycles at the control rate (50 Hz, 400 ticks = 8 s). The hand starts below the torso
 (outputs gated), rises, then commands speed up (ticks 50-100), slow down (100-150), left turn (150-195);
-the user bends down at the waist with the hand on the handle (ticks 200-250: theta_V passes 45 deg while the hand stays above the torso);
-right turn (260-305); the hand goes down below the torso again (340-370). Over all of it the hand shakes
-a little, as in Figure 11.
+the user bends down at the waist with the hand on the handle (ticks 200-250: theta_V passes 45 deg
+while the hand stays above the torso); right turn (260-305); the hand goes down below the torso again
+(340-370). Over all of it the hand shakes a little, as in Figure 11.
 
 `PaperTest1.truth(t)` gives the exact hand pose and skeleton; `replay()` samples them with the sensor
 models of hil.scenarios.sensors and runs the samples through the core.
@@ -12,6 +12,7 @@ models of hil.scenarios.sensors and runs the samples through the core.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ from numpy.typing import NDArray
 
 from core.description import RobotDescription
 from core.ekf import Mode
-from core.fusion import Health, HandFusion
+from core.fusion import HandFusion, Health
 from core.kinematics import Chain, Pose, fk, fk_batch
 from core.outputs import OutputRules, Skeleton
 from core.rotations import Mat3, euler_zyx_matrix
@@ -48,7 +49,7 @@ def _smooth(t_ticks: float, knots: tuple[tuple[float, float], ...]) -> float:
     """Piecewise quintic smoothstep through (tick, value) knots; constant outside."""
     if t_ticks <= knots[0][0]:
         return knots[0][1]
-    for (ta, va), (tb, vb) in zip(knots, knots[1:], strict=False):
+    for (ta, va), (tb, vb) in itertools.pairwise(knots):
         if t_ticks <= tb:
             u = (t_ticks - ta) / (tb - ta)
             return va + (vb - va) * u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
@@ -66,11 +67,26 @@ class PaperTest1:
 
     def __init__(self, trim_speed: float) -> None:
         self.trim = trim_speed
-        self.distance = ((0, trim_speed), (50, trim_speed), (70, trim_speed + 0.10), (90, trim_speed + 0.10),
-                         (100, trim_speed), (120, trim_speed - 0.10), (140, trim_speed - 0.10),
-                         (150, trim_speed))
-        self.azimuth = ((150, 0.0), (165, 25.0), (185, 25.0), (195, 0.0),
-                        (260, 0.0), (275, -25.0), (295, -25.0), (305, 0.0))
+        self.distance = (
+            (0, trim_speed),
+            (50, trim_speed),
+            (70, trim_speed + 0.10),
+            (90, trim_speed + 0.10),
+            (100, trim_speed),
+            (120, trim_speed - 0.10),
+            (140, trim_speed - 0.10),
+            (150, trim_speed),
+        )
+        self.azimuth = (
+            (150, 0.0),
+            (165, 25.0),
+            (185, 25.0),
+            (195, 0.0),
+            (260, 0.0),
+            (275, -25.0),
+            (295, -25.0),
+            (305, 0.0),
+        )
         self.elevation = ((0, -55.0), (30, -55.0), (50, -10.0), (340, -10.0), (370, -55.0))
         self.bend = ((BEND[0] - 5, 0.0), (BEND[0] + 8, BEND_DEG), (BEND[1] - 8, BEND_DEG), (BEND[1] + 5, 0.0))
 
@@ -93,9 +109,11 @@ class PaperTest1:
         az = math.radians(_smooth(k, self.azimuth))
         el = math.radians(_smooth(k, self.elevation))
         shake = 0.008 * math.sin(2 * math.pi * 1.3 * t), 0.006 * math.sin(2 * math.pi * 0.9 * t + 1.0)
-        return (USER_X + d * math.cos(el) * math.cos(az) + shake[0],
-                USER_Y - HALF_WIDTH + d * math.cos(el) * math.sin(az),
-                SHOULDER_Z + d * math.sin(el) + shake[1])
+        return (
+            USER_X + d * math.cos(el) * math.cos(az) + shake[0],
+            USER_Y - HALF_WIDTH + d * math.cos(el) * math.sin(az),
+            SHOULDER_Z + d * math.sin(el) + shake[1],
+        )
 
     def hand_rotation(self, t: float, base: Mat3) -> Mat3:
         """The grip turns against the hand's azimuth, tilts with its elevation and rocks as it shakes
@@ -105,15 +123,35 @@ class PaperTest1:
         pitch = -0.5 * math.radians(_smooth(k, self.elevation) + 10.0)
         roll = 0.05 * math.sin(2 * math.pi * 0.7 * t)
         m = np.array(euler_zyx_matrix(roll, pitch, yaw)).reshape(3, 3) @ np.array(base).reshape(3, 3)
-        return tuple(m.ravel().tolist())  # type: ignore[return-value]
+        return tuple(m.ravel().tolist())
 
     def truth(self, t: float, base: Mat3) -> Truth:
         return Truth(Pose(self.hand_position(t), self.hand_rotation(t, base)), self.skeleton(t))
 
 
-COLUMNS = ("t", "hand_x", "hand_y", "hand_z", "shoulder_l_x", "shoulder_l_y", "shoulder_l_z",
-           "shoulder_r_x", "shoulder_r_y", "shoulder_r_z", "torso_x", "torso_y", "torso_z",
-           "D_SH", "theta_E", "theta_H", "theta_V", "O_S", "O_T", "O_D", "reason")
+COLUMNS = (
+    "t",
+    "hand_x",
+    "hand_y",
+    "hand_z",
+    "shoulder_l_x",
+    "shoulder_l_y",
+    "shoulder_l_z",
+    "shoulder_r_x",
+    "shoulder_r_y",
+    "shoulder_r_z",
+    "torso_x",
+    "torso_y",
+    "torso_z",
+    "D_SH",
+    "theta_E",
+    "theta_H",
+    "theta_V",
+    "O_S",
+    "O_T",
+    "O_D",
+    "reason",
+)
 
 
 @dataclass
@@ -170,12 +208,23 @@ def replay(desc: RobotDescription, mode: Mode = "discrete", seed: int = 1) -> Re
             out = rules.compute(p, skel)
             g = out.geometry
             nan = math.nan
-            rows.append((t, *(p or (nan, nan, nan)),
-                         *(skel.left_shoulder if skel else (nan,) * 3),
-                         *(skel.right_shoulder if skel else (nan,) * 3), *(skel.torso if skel else (nan,) * 3),
-                         *((g.d_sh, g.theta_e, g.theta_h, g.theta_v) if g else (nan,) * 4),
-                         out.o_s, out.o_t, out.o_d, out.reason.value))
+            rows.append(
+                (
+                    t,
+                    *(p or (nan, nan, nan)),
+                    *(skel.left_shoulder if skel else (nan,) * 3),
+                    *(skel.right_shoulder if skel else (nan,) * 3),
+                    *(skel.torso if skel else (nan,) * 3),
+                    *((g.d_sh, g.theta_e, g.theta_h, g.theta_v) if g else (nan,) * 4),
+                    out.o_s,
+                    out.o_t,
+                    out.o_d,
+                    out.reason.value,
+                )
+            )
     true_hand = np.array([hand(float(t) - fusion.reorder_window).p for t in ticks])
     linkage = fk_batch(chain, joints)[0]
-    linkage_hand = linkage[np.clip(np.searchsorted(t_enc, ticks - fusion.reorder_window, "right") - 1, 0, None)]
+    linkage_hand = linkage[
+        np.clip(np.searchsorted(t_enc, ticks - fusion.reorder_window, "right") - 1, 0, None)
+    ]
     return Replay(rows, true_hand, linkage_hand, fusion.health)

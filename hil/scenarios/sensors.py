@@ -27,8 +27,9 @@ GYRO_NOISE = 0.009  # rad/s per sample at 100 Hz (0.05 deg/s/sqrt(Hz))
 SKELETON_NOISE = 0.008  # m per coordinate
 
 
-def encoder_samples(desc: RobotDescription, pose: Callable[[float], Pose], times: FloatArray,
-                    seed: FloatArray) -> tuple[FloatArray, FloatArray]:
+def encoder_samples(
+    desc: RobotDescription, pose: Callable[[float], Pose], times: FloatArray, seed: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """(true joint angles, quantised joint angles), N x 8, for the poses at `times`."""
     chain = Chain.from_linkage(desc.linkage)
     counts = desc.encoder_resolution
@@ -37,8 +38,10 @@ def encoder_samples(desc: RobotDescription, pose: Callable[[float], Pose], times
     for i, t in enumerate(times):
         r = solve_ik(chain, pose(float(t)), q, max_iter=100 if i else 2000)
         if not r.converged:
-            raise RuntimeError(f"t={t:.3f}s: the scripted hand pose is out of the linkage's reach "
-                               f"({r.position_error * 1000:.1f} mm, {math.degrees(r.rotation_error):.2f} deg)")
+            raise RuntimeError(
+                f"t={t:.3f}s: the scripted hand pose is out of the linkage's reach "
+                f"({r.position_error * 1000:.1f} mm, {math.degrees(r.rotation_error):.2f} deg)"
+            )
         q = true[i] = r.q
     measured = np.empty_like(true)
     for j, joint in enumerate(desc.linkage.joints):
@@ -48,8 +51,9 @@ def encoder_samples(desc: RobotDescription, pose: Callable[[float], Pose], times
     return true, measured
 
 
-def imu_samples(pose: Callable[[float], Pose], times: FloatArray, rng: np.random.Generator,
-                h: float = 1e-4) -> tuple[FloatArray, FloatArray]:
+def imu_samples(
+    pose: Callable[[float], Pose], times: FloatArray, rng: np.random.Generator, h: float = 1e-4
+) -> tuple[FloatArray, FloatArray]:
     """(specific force, angular rate), N x 3 each, in the IMU frame, with white noise."""
     f = np.empty((len(times), 3))
     w = np.empty((len(times), 3))
@@ -63,12 +67,15 @@ def imu_samples(pose: Callable[[float], Pose], times: FloatArray, rng: np.random
     return f + rng.normal(0.0, ACCEL_NOISE, f.shape), w + rng.normal(0.0, GYRO_NOISE, w.shape)
 
 
-def skeleton_samples(skeleton: Callable[[float], Skeleton], times: FloatArray, rng: np.random.Generator
-                     ) -> list[Skeleton]:
+def skeleton_samples(
+    skeleton: Callable[[float], Skeleton], times: FloatArray, rng: np.random.Generator
+) -> list[Skeleton]:
+    def noisy(p: tuple[float, float, float]) -> tuple[float, float, float]:
+        x, y, z = np.array(p) + rng.normal(0.0, SKELETON_NOISE, 3)
+        return (float(x), float(y), float(z))
+
     out = []
     for t in times:
         s = skeleton(float(t))
-        n = rng.normal(0.0, SKELETON_NOISE, (3, 3))
-        out.append(Skeleton(*(tuple((np.array(p) + n[k]).tolist()) for k, p in
-                              enumerate((s.left_shoulder, s.right_shoulder, s.torso)))))  # type: ignore[arg-type]
+        out.append(Skeleton(noisy(s.left_shoulder), noisy(s.right_shoulder), noisy(s.torso)))
     return out

@@ -1,0 +1,112 @@
+"""The fusion front end: timestamp order, late and duplicate samples, degraded modes when a stream stops."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from core import description
+from core.ekf import GRAVITY
+from core.fusion import HandFusion
+from core.kinematics import Chain, fk
+from core.rotations import as_array
+
+DESC = description.load()
+CHAIN = Chain.from_linkage(DESC.linkage)
+Q0 = np.radians([21.5, 19.3, 62.1, 50.3, 61.4, 46.6, 39.2, -63.0])
+RATE = np.array([0.3, -0.2, 0.25, 0.1, -0.3, 0.2, 0.15, -0.1])  # rad/s on every joint
+
+
+def joints(t: float) -> np.ndarray:
+    return Q0 + RATE * t
+
+
+def samples(duration: float) -> list[tuple[str, float, tuple[np.ndarray, ...]]]:
+    """Encoder samples at 250 Hz and IMU samples at 100 Hz (standing still: f = -R^T g, w = 0)."""
+    out: list[tuple[str, float, tuple[np.ndarray, ...]]] = []
+    for k in range(int(duration * 250)):
+        t = k / 250
+        out.append(("enc", t, (joints(t),)))
+    for k in range(int(duration * 100)):
+        t = 0.002 + k / 100
+        R = as_array(fk(CHAIN, joints(t)).R)
+        out.append(("imu", t, (R.T @ [0, 0, GRAVITY], np.zeros(3))))
+    return sorted(out, key=lambda s: s[1])
+
+
+def feed(fusion: HandFusion, seq: list[tuple[str, float, tuple[np.ndarray, ...]]]) -> None:
+    for kind, t, data in seq:
+        if kind == "enc":
+            fusion.add_joints(t, data[0])
+        else:
+            fusion.add_imu(t, data[0], data[1])
+
+
+@given(st.randoms(use_true_random=False))
+@settings(max_examples=10, deadline=None)
+def test_reordering_within_the_window_changes_nothing(rnd: object) -> None:
+    seq = samples(0.6)
+    shuffled = list(seq)
+    # swap neighbours less than the reorder window (20 ms) apart: transport jitter
+    for i in range(0, len(shuffled) - 1, 2):
+        if rnd.random() < 0.5 and shuffled[i + 1][1] - shuffled[i][1] < 0.015:  # type: ignore[attr-defined]
+            shuffled[i], shuffled[i + 1] = shuffled[i + 1], shuffled[i]
+    a, b = HandFusion(DESC), HandFusion(DESC)
+    feed(a, seq)
+    feed(b, shuffled)
+    a.flush()
+    b.flush()
+    assert np.array_equal(a.ekf.x, b.ekf.x) and np.array_equal(a.ekf.P, b.ekf.P)
+    assert b.health.late == 0 and b.health.duplicates == 0
+
+
+def test_late_and_duplicate_samples_are_dropped_and_counted() -> None:
+    f = HandFusion(DESC)
+    seq = samples(0.4)
+    feed(f, seq)
+    x = f.ekf.x.copy()
+    f.add_joints(0.1, joints(0.1))  # long processed: late
+    f.add_imu(seq[-1][1], np.zeros(3), np.zeros(3)) if seq[-1][0] == "imu" else f.add_joints(
+        seq[-1][1], joints(seq[-1][1])
+    )
+    f.add_imu(math.nan, np.zeros(3), np.zeros(3))
+    assert f.health.late == 2 and f.health.duplicates == 1
+    assert np.array_equal(f.ekf.x, x)
+
+
+def test_tracks_the_linkage_and_reports_fused() -> None:
+    f = HandFusion(DESC)
+    feed(f, samples(2.0))
+    est = f.estimate()
+    assert est is not None and est.mode == "fused"
+    assert np.linalg.norm(np.array(est.position) - fk(CHAIN, joints(est.t)).p) < 0.01
+
+
+def test_missing_imu_degrades_to_update_only() -> None:
+    f = HandFusion(DESC)
+    feed(f, [s for s in samples(2.0) if s[0] == "enc" or s[1] < 0.5])
+    est = f.estimate()
+    assert est is not None and est.mode == "update_only"
+    assert np.linalg.norm(np.array(est.position) - fk(CHAIN, joints(est.t)).p) < 0.01
+
+
+def test_missing_linkage_coasts_then_gives_no_estimate() -> None:
+    seq = samples(2.0)
+
+    def run(keep: object) -> HandFusion:
+        f = HandFusion(DESC)
+        feed(f, [s for s in seq if keep(s)])  # type: ignore[operator]
+        return f
+
+    coasting = run(lambda s: s[1] < 1.0 or (s[0] == "imu" and s[1] < 1.1))  # 0.1 s < max_coast
+    est = coasting.estimate()
+    assert est is not None and est.mode == "prediction_only"
+    lost = run(lambda s: s[1] < 1.0 or s[0] == "imu")  # 1 s without the linkage
+    assert lost.estimate() is None and lost.health.mode == "prediction_only"
+    back = run(lambda s: not (1.0 <= s[1] < 1.5 and s[0] == "enc"))  # the linkage comes back
+    est = back.estimate()
+    assert est is not None and est.mode == "fused"
+    assert np.linalg.norm(np.array(est.position) - fk(CHAIN, joints(est.t)).p) < 0.01
