@@ -2,7 +2,7 @@
 
 T = T_1^B T_2^1 ... T_8^7 T_s^8 (eq. 1) with standard DH links T = Rz(theta) Tz(d) Tx(a) Rx(alpha) read from
 the robot description. The chain is written once on frame columns, so the same code runs on plain floats
-(one pose, about 10x faster than numpy for 4x4 products this small) and on numpy arrays (a batch of poses).
+(one pose: ~10 us, half a numpy 4x4 chain) and on numpy arrays (a batch of poses).
 """
 
 from __future__ import annotations

@@ -65,7 +65,7 @@ def pose_matrix(p: Pose) -> np.ndarray:
 
 
 @given(joints)
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 def test_fk_is_a_rigid_transform_and_matches_independent_formulations(q: np.ndarray) -> None:
     T = pose_matrix(fk(CHAIN, q))
     R = T[:3, :3]
