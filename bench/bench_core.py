@@ -20,10 +20,11 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from core import description  # noqa: E402
-from core.ekf import GRAVITY, HandEkf  # noqa: E402
-from core.kinematics import Chain, fk, fk_jacobian  # noqa: E402
-from core.outputs import OutputRules, Skeleton  # noqa: E402
+from core import description
+from core.ekf import GRAVITY, HandEkf
+from core.kinematics import Chain, fk, fk_jacobian
+from core.outputs import OutputRules, Skeleton
+from core.rotations import matrix_to_quat
 
 
 def median_us(fn: Callable[[int], object], n: int) -> float:
@@ -117,10 +118,8 @@ def main() -> int:
     chain = Chain.from_linkage(desc.linkage)
     q_joint = np.radians([21.5, 19.3, 62.1, 50.3, 61.4, 46.6, 39.2, -63.0])
     pose = fk(chain, q_joint)
-    from core.rotations import matrix_to_quat
-
     q0 = np.array(matrix_to_quat(pose.R))
-    f = [tuple(v) for v in rng.normal(0, 0.3, (n, 3)) + [0.0, 0.0, GRAVITY]]
+    f = [tuple(v) for v in rng.normal(0, 0.3, (n, 3)) + np.array([0.0, 0.0, GRAVITY])]
     w = [tuple(v) for v in rng.normal(0, 0.2, (n, 3))]
     zp = [tuple(v) for v in np.array(pose.p) + rng.normal(0, 0.002, (n, 3))]
     zv = [tuple(v) for v in rng.normal(0, 0.05, (n, 3))]
@@ -174,18 +173,15 @@ def main() -> int:
     t_fk = median_us(lambda i: fk(chain, q_joint), n)
     t_fkj = median_us(lambda i: fk_jacobian(chain, q_joint), n)
 
+    def row(name: str, ours: float, theirs: float | None = None, note: str = "") -> None:
+        base = "" if theirs is None else f"   filterpy {theirs:8.2f}   ratio {theirs / ours:5.1f}x"
+        print(f"  {name:<28}{ours:8.2f}{base}{note}")
+
     print(f"core math, median of {n} calls each (us); machine shared, expect +-30-80% between runs")
-    print(
-        f"  EKF predict                 {t_pred:8.2f}   filterpy {t_bpred:8.2f}   ratio {t_bpred / t_pred:5.1f}x"
-    )
-    print(
-        f"  EKF update (10 meas.)       {t_upd:8.2f}   filterpy {t_bupd:8.2f}   ratio {t_bupd / t_upd:5.1f}x"
-    )
-    print(f"  outputs (eq. 13-21)         {t_out:8.2f}")
-    print(
-        f"  predict+update+outputs      {t_cycle:8.2f}   filterpy {t_bcycle:8.2f}   ratio {t_bcycle / t_cycle:5.1f}x"
-        f"   (target <= 50 us, >= 3x)"
-    )
+    row("EKF predict", t_pred, t_bpred)
+    row("EKF update (10 meas.)", t_upd, t_bupd)
+    row("outputs (eq. 13-21)", t_out)
+    row("predict+update+outputs", t_cycle, t_bcycle, "   (target <= 50 us, >= 3x)")
     print(f"  sum of the medians          {t_pred + t_upd + t_out:8.2f}")
     print(f"  FK / FK + Jacobian          {t_fk:8.2f} / {t_fkj:.2f}")
     print(f"  agreement after 2000 cycles: |x - x_filterpy| {agree:.2e}, |P - P_filterpy| {agree_p:.2e}")
