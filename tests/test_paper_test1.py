@@ -8,8 +8,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import lead_hil, project_env
 
+from conftest import lead_hil, project_env
 from hil.scenarios.paper_test1 import BEND, START_TICK, TICKS
 
 # the issue's list, verbatim: t, then each point's x, y, z, then eq. 13-21's values and the reason
