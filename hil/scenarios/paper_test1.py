@@ -193,6 +193,7 @@ def replay(desc: RobotDescription, mode: Mode = "discrete", seed: int = 1) -> Re
     rules = OutputRules(desc.user, desc.outputs)
     skel: Skeleton | None = None
     rows: list[tuple[float | str, ...]] = []
+    est_t: list[float] = []  # the filter time of each tick's estimate, to compare with the truth then
     for t, kind, i in events:
         if kind == 0:
             fusion.add_imu(t, force[i], rate[i])
@@ -205,6 +206,7 @@ def replay(desc: RobotDescription, mode: Mode = "discrete", seed: int = 1) -> Re
                 rules.press_start()
             est = fusion.estimate()
             p = None if est is None else est.position
+            est_t.append(t - fusion.reorder_window if est is None else est.t)
             out = rules.compute(p, skel)
             g = out.geometry
             nan = math.nan
@@ -222,9 +224,7 @@ def replay(desc: RobotDescription, mode: Mode = "discrete", seed: int = 1) -> Re
                     out.reason.value,
                 )
             )
-    true_hand = np.array([hand(float(t) - fusion.reorder_window).p for t in ticks])
-    linkage = fk_batch(chain, joints)[0]
-    linkage_hand = linkage[
-        np.clip(np.searchsorted(t_enc, ticks - fusion.reorder_window, "right") - 1, 0, None)
-    ]
+    true_hand = np.array([hand(t).p for t in est_t])
+    linkage = fk_batch(chain, joints)[0]  # the newest linkage sample at each estimate's time
+    linkage_hand = linkage[np.clip(np.searchsorted(t_enc, est_t, "right") - 1, 0, None)]
     return Replay(rows, true_hand, linkage_hand, fusion.health)

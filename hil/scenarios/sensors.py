@@ -22,8 +22,8 @@ from core.outputs import Skeleton
 from core.rotations import matrix_to_quat, quat_log, quat_mul
 
 FloatArray = NDArray[np.float64]
-ACCEL_NOISE = 0.02  # m/s^2 per sample at 100 Hz (0.002 m/s^2/sqrt(Hz))
-GYRO_NOISE = 0.009  # rad/s per sample at 100 Hz (0.05 deg/s/sqrt(Hz))
+ACCEL_NOISE = 0.02  # m/s^2 per sample at 100 Hz, MTi class
+GYRO_NOISE = 0.009  # rad/s per sample at 100 Hz (about 0.5 deg/s), MTi class
 SKELETON_NOISE = 0.008  # m per coordinate
 
 
