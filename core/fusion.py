@@ -3,10 +3,12 @@
 Time comes only from the samples' timestamps (one time base, seconds). Samples wait `reorder_window`
 seconds behind the newest timestamp seen, then run in timestamp order; a sample older than the filter's
 time is dropped and counted as late, a repeated (stream, timestamp) as a duplicate.
+A sample with a non-finite value is dropped and counted as malformed.
 A missing stream degrades the filter and is reported in `Health.mode`:
 - "fused": both streams fresh;
 - "update_only": no IMU, the prediction between linkage samples assumes no acceleration and no rotation;
-- "prediction_only": no linkage, IMU dead reckoning for at most `max_coast` s, then no estimate;
+- "prediction_only": no linkage, IMU dead reckoning for at most `max_coast` s, then no estimate (the
+  filter restarts from the linkage when it returns);
 - "none": neither.
 """
 
@@ -33,6 +35,7 @@ class Health:
     encoder_samples: int = 0
     late: int = 0
     duplicates: int = 0
+    malformed: int = 0  # samples with non-finite values, dropped
     rejected_updates: int = 0  # innovation covariance not positive definite
 
 
@@ -87,6 +90,9 @@ class HandFusion:
         self._add(ENCODERS, t, (tuple(map(float, angles)), ()))
 
     def _add(self, stream: int, t: float, data: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
+        if not all(math.isfinite(v) for part in data for v in part):
+            self.health.malformed += 1
+            return
         key = (stream, t)
         if key in self._pending or t == self._last[stream]:
             self.health.duplicates += 1
@@ -115,15 +121,28 @@ class HandFusion:
                 self._on_joints(s.t, s.data[0])
 
     # -- processing ------------------------------------------------------------------------------------
+    def _predict_to(self, t: float, imu: tuple[tuple[float, ...], tuple[float, ...]] | None) -> None:
+        """Propagate to t with an IMU sample, or over a gap (none fresh) assuming no acceleration and no
+        rotation: the specific force then cancels gravity."""
+        dt = t - self._t
+        if imu is not None and dt <= self.imu_timeout:
+            self.ekf.predict(imu[0], imu[1], dt)
+        else:
+            R = quat_to_matrix(self.ekf.quaternion)
+            g = self.ekf.gz
+            self.ekf.predict((-R[6] * g, -R[7] * g, -R[8] * g), (0.0, 0.0, 0.0), dt)
+        self._t = t
+
     def _on_imu(self, t: float, data: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
         self.health.imu_samples += 1
         if self.initialised:
-            self.ekf.predict(data[0], data[1], t - self._t)
-            self._t = t
+            self._predict_to(t, data)
         self._imu = data
 
     def _joint_rates(self, t: float, q: tuple[float, ...]) -> list[float]:
         hist = self._joints
+        if hist and t - hist[-1][0] > self.encoder_timeout:
+            hist.clear()  # a gap: do not difference across it
         hist.append((t, q))
         while len(hist) > 2 and t - hist[1][0] >= self.rate_window:
             hist.popleft()
@@ -134,22 +153,16 @@ class HandFusion:
 
     def _on_joints(self, t: float, q: tuple[float, ...]) -> None:
         self.health.encoder_samples += 1
-        if self._joints and t - self._joints[-1][0] > self.encoder_timeout:
-            self._joints.clear()  # a gap: do not difference across it
+        coasted_out = bool(self._joints) and t - self._joints[-1][0] > self.max_coast
         pose, vb = body_velocity(self.chain, q, self._joint_rates(t, q))
         quat = matrix_to_quat(pose.R)
-        if not self.initialised:
+        if not self.initialised or coasted_out:  # x_0 of eq. 10, again after a long loss of the linkage
             self.ekf.initialise(pose.p, quat, vb)
             self.initialised = True
             self._t = t
             return
-        if self._imu is not None and t - self._last[IMU] <= self.imu_timeout:
-            self.ekf.predict(self._imu[0], self._imu[1], t - self._t)  # hold the last IMU sample
-        else:
-            R = quat_to_matrix(self.ekf.quaternion)  # no IMU: constant velocity, f cancels gravity
-            g = self.ekf.gz
-            self.ekf.predict((-R[6] * g, -R[7] * g, -R[8] * g), (0.0, 0.0, 0.0), t - self._t)
-        self._t = t
+        fresh = self._imu is not None and t - self._last[IMU] <= self.imu_timeout
+        self._predict_to(t, self._imu if fresh else None)  # holds the last IMU sample
         if self.ekf.update(pose.p, vb, quat) < 0.0:
             self.health.rejected_updates += 1
 

@@ -110,3 +110,30 @@ def test_missing_linkage_coasts_then_gives_no_estimate() -> None:
     est = back.estimate()
     assert est is not None and est.mode == "fused"
     assert np.linalg.norm(np.array(est.position) - fk(CHAIN, joints(est.t)).p) < 0.01
+
+
+def test_non_finite_samples_are_dropped_and_counted() -> None:
+    f = HandFusion(DESC)
+    seq = samples(0.5)
+    feed(f, seq)
+    f.add_imu(0.6, (math.nan, 0.0, 9.8), (0.0, 0.0, 0.0))
+    f.add_joints(0.6, [math.inf, *joints(0.6)[1:]])
+    f.flush()
+    assert f.health.malformed == 2 and np.all(np.isfinite(f.ekf.x))
+
+
+def test_an_imu_gap_is_not_integrated_over() -> None:
+    """No IMU from 0.9 s and no linkage from 1.0 s; at 1.1 s the IMU returns with one strong sample. It must
+    not be applied over the 0.1 s since the filter's time (imu_timeout=10 s shows what that would do).
+    Checked when the linkage is back, at 1.19 s."""
+    seq = [s for s in samples(1.2) if not (0.9 <= s[1] < 1.1 and s[0] == "imu") and not 1.0 <= s[1] < 1.19]
+    first = next(i for i, s in enumerate(seq) if s[0] == "imu" and s[1] >= 1.1)
+    seq[first] = ("imu", seq[first][1], (seq[first][2][0] + 50.0, seq[first][2][1]))
+
+    def error(fusion: HandFusion) -> float:
+        feed(fusion, seq)
+        fusion.flush()
+        return float(np.linalg.norm(fusion.ekf.x[:3] - fk(CHAIN, joints(seq[-1][1])).p))
+
+    assert error(HandFusion(DESC)) < 0.01
+    assert error(HandFusion(DESC, imu_timeout=10.0)) > 0.05
