@@ -183,8 +183,11 @@ def replay(desc: RobotDescription, mode: Mode = "discrete", seed: int = 1) -> Re
     skeletons = sensors.skeleton_samples(scenario.skeleton, t_kin, rng)
     ticks = np.arange(TICKS) / TICK_HZ
 
-    events: list[tuple[float, int, int]] = [(float(t), 0, i) for i, t in enumerate(t_imu)]
-    events += [(float(t), 1, i) for i, t in enumerate(t_enc)]
+    # samples reach the core up to 8 ms after their timestamps (USB/serial latency): out of order across
+    # the two streams, which the fusion front end puts back in timestamp order
+    lag_imu, lag_enc = rng.uniform(0, 0.008, len(t_imu)), rng.uniform(0, 0.008, len(t_enc))
+    events: list[tuple[float, int, int]] = [(float(t + lag_imu[i]), 0, i) for i, t in enumerate(t_imu)]
+    events += [(float(t + lag_enc[i]), 1, i) for i, t in enumerate(t_enc)]
     events += [(float(t), 2, i) for i, t in enumerate(t_kin)]
     events += [(float(t), 3, i) for i, t in enumerate(ticks)]
     events.sort()
@@ -196,9 +199,9 @@ def replay(desc: RobotDescription, mode: Mode = "discrete", seed: int = 1) -> Re
     est_t: list[float] = []  # the filter time of each tick's estimate, to compare with the truth then
     for t, kind, i in events:
         if kind == 0:
-            fusion.add_imu(t, force[i], rate[i])
+            fusion.add_imu(float(t_imu[i]), force[i], rate[i])
         elif kind == 1:
-            fusion.add_joints(t, joints[i])
+            fusion.add_joints(float(t_enc[i]), joints[i])
         elif kind == 2:
             skel = skeletons[i]
         else:
