@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.description import Linkage
-from core.rotations import Mat3, Vec3, matrix_to_quat, quat_log, quat_mul
+from core.rotations import Mat3, Vec3, euler_zyx, matrix_to_quat, quat_log, quat_mul
 
 FloatArray = NDArray[np.float64]
 
@@ -26,6 +26,10 @@ class Pose:
 
     p: Vec3
     R: Mat3
+
+    def attitude(self) -> Vec3:
+        """(roll, pitch, yaw) of eq. 3 in the standard ZYX convention (see core.rotations.euler_zyx)."""
+        return euler_zyx(self.R)
 
 
 @dataclass(frozen=True)

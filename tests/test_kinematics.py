@@ -101,6 +101,15 @@ def test_golden_poses(q_deg: tuple[float, ...], p: tuple[float, ...], R: object)
     pose = fk(CHAIN, np.radians(q_deg))
     assert np.allclose(pose.p, p, atol=1e-12)
     assert np.allclose(as_array(pose.R), R, atol=1e-12)
+    assert np.allclose(euler_zyx_matrix(*pose.attitude()), pose.R, atol=1e-12)
+
+
+def test_golden_attitudes() -> None:
+    assert np.allclose(fk(CHAIN, np.radians([90, 0, 0, 0, 0, 0, 0, 0])).attitude(), (0, 0, math.pi / 2))
+    # joint 3 at +90 deg pitches the handle's x axis straight up: pitch -90 deg (gimbal lock, yaw 0)
+    assert np.allclose(fk(CHAIN, np.radians([0, 0, 90, 0, 0, 0, 0, 0])).attitude()[1], -math.pi / 2)
+    # joint 3 at +30 deg: pitch -30 deg
+    assert np.allclose(fk(CHAIN, np.radians([0, 0, 30, 0, 0, 0, 0, 0])).attitude(), (0, -math.pi / 6, 0))
 
 
 @given(joints)
