@@ -47,11 +47,14 @@ def _parts(desc: Description) -> list[str]:
         urdf.Shape("box", (MAST_SIZE, MAST_SIZE, mast_h),
                    (float(mount[0]), float(mount[1]), DECK_TOP + mast_h / 2 - r)),
     ]
-    # The chassis carries the whole mass minus the wheels; its COM low in the deck.
+    # The chassis carries the whole mass minus the wheels. Its centre of mass is put at the link origin
+    # (the deck's centre is within 1 cm of axle height) because pybullet reports a base's pose at its COM.
     chassis_mass = b.mass - 2 * WHEEL_MASS
-    parts = [urdf.link("chassis", chassis_mass, chassis, (0.0, 0.0, DECK_BOTTOM + deck_h / 2 - r),
+    parts = [urdf.link("chassis", chassis_mass, chassis, (0.0, 0.0, 0.0),
                        urdf.inertia_of(chassis[0], chassis_mass), rgba="0.2 0.3 0.6 1")]
-    wheel = urdf.Shape("cylinder", (r, WHEEL_WIDTH), rpy=(math.pi / 2, 0.0, 0.0))
+    # A wheel collides as a ball of its radius: Bullet's cylinder-plane contact jumps round the rim as it
+    # rolls and rocks the base, a ball rolls smoothly (it meets a bump a little early from the side).
+    wheel = urdf.Shape("sphere", (r,))
     for side, y in (("left", b.track_width / 2), ("right", -b.track_width / 2)):
         parts.append(urdf.link(f"wheel_{side}", WHEEL_MASS, [wheel], rgba="0.1 0.1 0.1 1",
                                inertia=_wheel_inertia(r)))

@@ -71,7 +71,8 @@ def inertia_of(s: Shape, mass: float) -> Vec3:
 def link(name: str, mass: float, shapes: list[Shape], com: Vec3 = (0.0, 0.0, 0.0),
          inertia: Vec3 | None = None, rgba: str = "0.7 0.7 0.7 1") -> str:
     if inertia is None:
-        inertia = inertia_of(shapes[0], mass) if shapes else (1e-6, 1e-6, 1e-6)
+        # A link without a shape (mass only) gets the inertia of a 2 cm ball.
+        inertia = inertia_of(shapes[0] if shapes else Shape("sphere", (0.02,)), mass)
     body = [f'<link name="{name}"><inertial><origin xyz="{_v(com)}"/><mass value="{_n(mass)}"/>'
             f'<inertia ixx="{_n(inertia[0])}" iyy="{_n(inertia[1])}" izz="{_n(inertia[2])}" '
             f'ixy="0" ixz="0" iyz="0"/></inertial>']
