@@ -55,11 +55,17 @@ class Lab:
     """The fixed world as plain data (for the ray caster and the StarGazer) and its pybullet bodies."""
 
     floor: str  # "flat" or "rough"
-    boxes: list[Box] = field(default_factory=list)  # walls, ceiling and floor bumps
+    walls: list[Box] = field(default_factory=list)  # and the ceiling
+    bumps: list[Box] = field(default_factory=list)
     cylinders: list[Cylinder] = field(default_factory=list)
     landmarks: list[Landmark] = field(default_factory=list)
     bodies: list[int] = field(default_factory=list)
     ceiling: float = CEILING
+
+    @property
+    def room(self) -> Box:
+        """The room's inside, floor to ceiling: one box seen from within stands for floor, walls, ceiling."""
+        return Box((ROOM[0] / 2, ROOM[1] / 2, self.ceiling / 2), (ROOM[0] / 2, ROOM[1] / 2, self.ceiling / 2))
 
 
 def _box_body(client: int, box: Box) -> int:
@@ -87,7 +93,7 @@ def build(client: int, floor: str = "flat", seed: int = 0, bumps: int = 60) -> L
     lab.bodies.append(p.createMultiBody(0.0, plane, -1, (0.0, 0.0, 0.0), physicsClientId=client))
     p.changeDynamics(lab.bodies[0], -1, lateralFriction=FLOOR_FRICTION, physicsClientId=client)
     w, d, t = ROOM[0], ROOM[1], WALL_THICKNESS
-    lab.boxes += [
+    lab.walls = [
         Box((w / 2, -t / 2, WALL_HEIGHT / 2), (w / 2 + t, t / 2, WALL_HEIGHT / 2)),
         Box((w / 2, d + t / 2, WALL_HEIGHT / 2), (w / 2 + t, t / 2, WALL_HEIGHT / 2)),
         Box((-t / 2, d / 2, WALL_HEIGHT / 2), (t / 2, d / 2, WALL_HEIGHT / 2)),
@@ -95,8 +101,8 @@ def build(client: int, floor: str = "flat", seed: int = 0, bumps: int = 60) -> L
         Box((w / 2, d / 2, CEILING + t / 2), (w / 2 + t, d / 2 + t, t / 2)),
     ]
     if floor == "rough":
-        lab.boxes += _bumps(np.random.default_rng(seed), bumps)
-    for box in lab.boxes:
+        lab.bumps = _bumps(np.random.default_rng(seed), bumps)
+    for box in lab.walls + lab.bumps:
         body = _box_body(client, box)
         p.changeDynamics(body, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=client)
         lab.bodies.append(body)

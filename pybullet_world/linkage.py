@@ -67,26 +67,25 @@ def _segment(a: float, d: float) -> tuple[float, list[urdf.Shape], urdf.Vec3]:
     return mass + ENCODER_MASS, [tube], (a / 2 * share, 0.0, d / 2 * share)
 
 
-def urdf_parts(linkage: Linkage, parent: str, mount_xyz: urdf.Vec3) -> list[str]:
+def add_to(b: urdf.Builder, linkage: Linkage, parent: str, mount_xyz: urdf.Vec3) -> None:
     """Links and joints of the linkage, its base fixed to `parent` at `mount_xyz` (axes aligned)."""
     # The base link has no shape: its origin is the Kinect's pinhole, from where the depth rays start.
-    parts = [urdf.link(BASE_LINK, ENCODER_MASS, []),
-             urdf.joint("lead_mount", "fixed", parent, BASE_LINK, mount_xyz)]
+    b.link(BASE_LINK, ENCODER_MASS, [])
+    b.joint("lead_mount", "fixed", parent, BASE_LINK, mount_xyz)
     prev = BASE_LINK
     origin = np.eye(4)
     for j in linkage.joints:
         mass, shapes, com = _segment(j.a, j.d)
         child = f"lead_{j.name}"
-        parts.append(urdf.link(child, mass, shapes, com, rgba="0.8 0.8 0.85 1"))
+        b.link(child, mass, shapes, com, rgba="0.8 0.8 0.85 1")
         xyz, rpy = _origin(origin)
-        parts.append(urdf.joint(j.name, "revolute", prev, child, xyz, rpy, limits=(j.lower, j.upper)))
+        b.joint(j.name, "revolute", prev, child, xyz, rpy, limits=(j.lower, j.upper))
         prev, origin = child, constant_part(j.alpha, j.a, j.d)
     last = linkage.joints[-1]
     xyz, rpy = _origin(imu_offset(last.alpha, last.a, last.d, linkage.imu))
     # The IMU's centre of mass sits at its frame so pybullet's link velocity is the sensor's velocity.
-    parts.append(urdf.link(IMU_LINK, IMU_MASS, [urdf.Shape("box", IMU_SIZE)], rgba="1 0.5 0 1"))
-    parts.append(urdf.joint("lead_imu_fixed", "fixed", prev, IMU_LINK, xyz, rpy))
-    return parts
+    b.link(IMU_LINK, IMU_MASS, [urdf.Shape("box", IMU_SIZE)], rgba="1 0.5 0 1")
+    b.joint("lead_imu_fixed", "fixed", prev, IMU_LINK, xyz, rpy)
 
 
 @dataclass(frozen=True)

@@ -344,19 +344,29 @@ def _pixel_window(b: F64, r: F64, t: F64, fx: float, fy: float, cx: float, cy: f
     xlo = ylo = math.inf
     xhi = yhi = -math.inf
     behind = 0
+    # The view frustum's side planes (x = x0 z, x = x1 z, y = y0 z, y = y1 z): bounds wholly outside one
+    # of them are not seen, even when they straddle the image plane (a mast just below the camera).
+    x0, x1 = (-0.5 - cx) / fx, (width - 0.5 - cx) / fx
+    y0, y1 = (-0.5 - cy) / fy, (height - 0.5 - cy) / fy
+    left = right = top = bottom = 0
     for c in range(8):
         px = (b[3] if c & 1 else b[0]) - t[0]
         py = (b[4] if c & 2 else b[1]) - t[1]
         pz = (b[5] if c & 4 else b[2]) - t[2]
         # corner in the optical frame: R^T (p - t)
         z = r[0, 2] * px + r[1, 2] * py + r[2, 2] * pz
+        xz = r[0, 0] * px + r[1, 0] * py + r[2, 0] * pz
+        yz = r[0, 1] * px + r[1, 1] * py + r[2, 1] * pz
+        left += xz < x0 * z
+        right += xz > x1 * z
+        top += yz < y0 * z
+        bottom += yz > y1 * z
         if z <= 1e-6:
             behind += 1
             continue
-        x = (r[0, 0] * px + r[1, 0] * py + r[2, 0] * pz) / z
-        y = (r[0, 1] * px + r[1, 1] * py + r[2, 1] * pz) / z
+        x, y = xz / z, yz / z
         xlo, xhi, ylo, yhi = min(xlo, x), max(xhi, x), min(ylo, y), max(yhi, y)
-    if behind == 8:
+    if behind == 8 or left == 8 or right == 8 or top == 8 or bottom == 8:
         return 0, 0, 0, 0
     if behind:
         return 0, width, 0, height  # straddles the image plane: no finite bound (rare, safe)

@@ -36,38 +36,37 @@ class WheelState:
     load: float  # N m opposing the drive: applied torque minus the wheel's own inertial torque
 
 
-def _parts(desc: Description) -> list[str]:
-    b = desc.base
-    r = b.wheel_radius
+def _build(desc: Description) -> urdf.Builder:
+    base = desc.base
+    r = base.wheel_radius
     deck_h = DECK_TOP - DECK_BOTTOM
     mount = desc.linkage.mount
     mast_h = float(mount[2]) - MAST_GAP - DECK_TOP
     chassis = [
-        urdf.Shape("cylinder", (b.diameter / 2, deck_h), (0.0, 0.0, DECK_BOTTOM + deck_h / 2 - r)),
+        urdf.Shape("cylinder", (base.diameter / 2, deck_h), (0.0, 0.0, DECK_BOTTOM + deck_h / 2 - r)),
         urdf.Shape("box", (MAST_SIZE, MAST_SIZE, mast_h),
                    (float(mount[0]), float(mount[1]), DECK_TOP + mast_h / 2 - r)),
     ]
     # The chassis carries the whole mass minus the wheels. Its centre of mass is put at the link origin
     # (the deck's centre is within 1 cm of axle height) because pybullet reports a base's pose at its COM.
-    chassis_mass = b.mass - 2 * WHEEL_MASS
-    parts = [urdf.link("chassis", chassis_mass, chassis, (0.0, 0.0, 0.0),
-                       urdf.inertia_of(chassis[0], chassis_mass), rgba="0.2 0.3 0.6 1")]
+    chassis_mass = base.mass - 2 * WHEEL_MASS
+    b = urdf.Builder()
+    b.link("chassis", chassis_mass, chassis, (0.0, 0.0, 0.0), urdf.inertia_of(chassis[0], chassis_mass),
+           rgba="0.2 0.3 0.6 1")
     # A wheel collides as a ball of its radius: Bullet's cylinder-plane contact jumps round the rim as it
     # rolls and rocks the base, a ball rolls smoothly (it meets a bump a little early from the side).
-    wheel = urdf.Shape("sphere", (r,))
-    for side, y in (("left", b.track_width / 2), ("right", -b.track_width / 2)):
-        parts.append(urdf.link(f"wheel_{side}", WHEEL_MASS, [wheel], rgba="0.1 0.1 0.1 1",
-                               inertia=_wheel_inertia(r)))
-        parts.append(urdf.joint(f"wheel_{side}", "continuous", "chassis", f"wheel_{side}", (0.0, y, 0.0),
-                                axis=(0.0, 1.0, 0.0)))
-    caster_x = b.diameter / 2 - CASTER_RADIUS - 0.04
+    wheel = urdf.Shape("cylinder", (r, WHEEL_WIDTH), rpy=(math.pi / 2, 0.0, 0.0))
+    for side, y in (("left", base.track_width / 2), ("right", -base.track_width / 2)):
+        b.link(f"wheel_{side}", WHEEL_MASS, [wheel], rgba="0.1 0.1 0.1 1", inertia=_wheel_inertia(r),
+               collision=[urdf.Shape("sphere", (r,))])
+        b.joint(f"wheel_{side}", "continuous", "chassis", f"wheel_{side}", (0.0, y, 0.0),
+                axis=(0.0, 1.0, 0.0))
+    caster_x = base.diameter / 2 - CASTER_RADIUS - 0.04
     for name, x in (("front", caster_x), ("rear", -caster_x)):
-        parts.append(urdf.link(f"caster_{name}", 0.2, [urdf.Shape("sphere", (CASTER_RADIUS,))]))
-        parts.append(urdf.joint(f"caster_{name}", "fixed", "chassis", f"caster_{name}",
-                                (x, 0.0, CASTER_RADIUS - r)))
-    parts += linkage.urdf_parts(desc.linkage, "chassis",
-                                (float(mount[0]), float(mount[1]), float(mount[2]) - r))
-    return parts
+        b.link(f"caster_{name}", 0.2, [urdf.Shape("sphere", (CASTER_RADIUS,))])
+        b.joint(f"caster_{name}", "fixed", "chassis", f"caster_{name}", (x, 0.0, CASTER_RADIUS - r))
+    linkage.add_to(b, desc.linkage, "chassis", (float(mount[0]), float(mount[1]), float(mount[2]) - r))
+    return b
 
 
 def _wheel_inertia(r: float) -> urdf.Vec3:
@@ -83,8 +82,11 @@ class Robot:
         self.client = client
         self.desc = desc
         self.wheel_radius = desc.base.wheel_radius
-        self.body = urdf.load(client, "robot", _parts(desc), (x, y, self.wheel_radius + 0.002),
-                              flags=p.URDF_USE_INERTIA_FROM_FILE)
+        build = _build(desc)
+        # Implicit cylinders: by default pybullet turns URDF cylinders into hulls with a 4 cm margin.
+        self.visuals = build.visuals  # link name -> shapes, for the ray caster
+        self.body = build.load(client, "robot", (x, y, self.wheel_radius + 0.002),
+                               p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER)
         p.resetBasePositionAndOrientation(self.body, (x, y, self.wheel_radius + 0.002),
                                           p.getQuaternionFromEuler((0.0, 0.0, yaw)), physicsClientId=client)
         self.lead = linkage.index(client, self.body, [j.name for j in desc.linkage.joints])

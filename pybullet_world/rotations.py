@@ -41,3 +41,8 @@ def matrix(q: tuple[float, ...] | list[float]) -> Mat:
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def from_rpy(roll: float, pitch: float, yaw: float) -> Mat:
+    """URDF's fixed-axis roll, pitch, yaw: Rz(yaw) Ry(pitch) Rx(roll)."""
+    return rz(yaw) @ ry(pitch) @ rx(roll)

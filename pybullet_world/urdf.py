@@ -68,38 +68,48 @@ def inertia_of(s: Shape, mass: float) -> Vec3:
     return (ixx, ixx, 0.5 * mass * r * r)
 
 
-def link(name: str, mass: float, shapes: list[Shape], com: Vec3 = (0.0, 0.0, 0.0),
-         inertia: Vec3 | None = None, rgba: str = "0.7 0.7 0.7 1") -> str:
-    if inertia is None:
-        # A link without a shape (mass only) gets the inertia of a 2 cm ball.
-        inertia = inertia_of(shapes[0] if shapes else Shape("sphere", (0.02,)), mass)
-    body = [f'<link name="{name}"><inertial><origin xyz="{_v(com)}"/><mass value="{_n(mass)}"/>'
-            f'<inertia ixx="{_n(inertia[0])}" iyy="{_n(inertia[1])}" izz="{_n(inertia[2])}" '
-            f'ixy="0" ixz="0" iyz="0"/></inertial>']
-    for s in shapes:
-        body.append(f'<visual>{_geometry(s)}<material name="{name}"><color rgba="{rgba}"/></material>'
-                    f'</visual><collision>{_geometry(s)}</collision>')
-    body.append("</link>")
-    return "".join(body)
+class Builder:
+    """Collects the URDF text of links and joints, and each link's shapes as seen (for the ray caster).
 
+    `collision` replaces a link's shapes in the physics only (e.g. a wheel that rolls as a ball)."""
 
-def joint(name: str, kind: str, parent: str, child: str, xyz: Vec3 = (0.0, 0.0, 0.0),
-          rpy: Vec3 = (0.0, 0.0, 0.0), axis: Vec3 = (0.0, 0.0, 1.0),
-          limits: tuple[float, float] | None = None) -> str:
-    limit = ""
-    if limits is not None:
-        limit = f'<limit lower="{_n(limits[0])}" upper="{_n(limits[1])}" effort="100" velocity="100"/>'
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/><axis xyz="{_v(axis)}"/>{limit}</joint>')
+    def __init__(self) -> None:
+        self.parts: list[str] = []
+        self.visuals: dict[str, list[Shape]] = {}
 
+    def link(self, name: str, mass: float, shapes: list[Shape], com: Vec3 = (0.0, 0.0, 0.0),
+             inertia: Vec3 | None = None, rgba: str = "0.7 0.7 0.7 1",
+             collision: list[Shape] | None = None) -> None:
+        if inertia is None:
+            # A link without a shape (mass only) gets the inertia of a 2 cm ball.
+            inertia = inertia_of(shapes[0] if shapes else Shape("sphere", (0.02,)), mass)
+        body = [f'<link name="{name}"><inertial><origin xyz="{_v(com)}"/><mass value="{_n(mass)}"/>'
+                f'<inertia ixx="{_n(inertia[0])}" iyy="{_n(inertia[1])}" izz="{_n(inertia[2])}" '
+                f'ixy="0" ixz="0" iyz="0"/></inertial>']
+        body += [f'<visual>{_geometry(s)}<material name="{name}"><color rgba="{rgba}"/></material></visual>'
+                 for s in shapes]
+        body += [f"<collision>{_geometry(s)}</collision>"
+                 for s in (shapes if collision is None else collision)]
+        body.append("</link>")
+        self.parts.append("".join(body))
+        self.visuals[name] = list(shapes)
 
-def load(client: int, name: str, parts: list[str], position: Vec3, flags: int = 0,
-         fixed: bool = False) -> int:
-    """Write the robot to a temporary file and load it (pybullet reads URDF only from files)."""
-    import pybullet as p
+    def joint(self, name: str, kind: str, parent: str, child: str, xyz: Vec3 = (0.0, 0.0, 0.0),
+              rpy: Vec3 = (0.0, 0.0, 0.0), axis: Vec3 = (0.0, 0.0, 1.0),
+              limits: tuple[float, float] | None = None) -> None:
+        limit = ""
+        if limits is not None:
+            limit = f'<limit lower="{_n(limits[0])}" upper="{_n(limits[1])}" effort="100" velocity="100"/>'
+        self.parts.append(f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+                          f'<child link="{child}"/><origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/>'
+                          f'<axis xyz="{_v(axis)}"/>{limit}</joint>')
 
-    text = f'<?xml version="1.0"?>\n<robot name="{name}">\n{chr(10).join(parts)}\n</robot>\n'
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"{name}.urdf"
-        path.write_text(text)
-        return int(p.loadURDF(str(path), position, useFixedBase=fixed, flags=flags, physicsClientId=client))
+    def load(self, client: int, name: str, position: Vec3, flags: int = 0) -> int:
+        """Write the robot to a temporary file and load it (pybullet reads URDF only from files)."""
+        import pybullet as p
+
+        text = f'<?xml version="1.0"?>\n<robot name="{name}">\n{chr(10).join(self.parts)}\n</robot>\n'
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / f"{name}.urdf"
+            path.write_text(text)
+            return int(p.loadURDF(str(path), position, flags=flags, physicsClientId=client))

@@ -14,10 +14,12 @@ import numpy as np
 import pybullet as p
 
 from pybullet_world import lab as lab_mod
-from pybullet_world import linkage, pybullet_rays, sensors
+from pybullet_world import linkage, sensors
 from pybullet_world.grip import Grip
 from pybullet_world.policy import ScriptedPolicy, UserPolicy
+from pybullet_world.raycast import Intrinsics, Scene, planar_directions
 from pybullet_world.robot import Robot
+from pybullet_world.scene import WorldScene
 from pybullet_world.spec import Description
 from pybullet_world.truth import (
     DepthTruth,
@@ -61,6 +63,8 @@ class World:
         self.grip.grasp(self.user.hand, self.user.pelvis_rot)
         self._imu_velocity = self._imu_twist()[0]
         self._imu_accel = np.zeros(3)
+        self._scene: WorldScene | None = None
+        self._scene_t = -1.0
 
     def close(self) -> None:
         if self.client >= 0:
@@ -148,13 +152,22 @@ class World:
                          lin, ang, sg)
 
     def laser_rays(self) -> tuple[Vec, Vec]:
-        """World origin and unit directions of the 1081 laser rays."""
+        """World origin and unit directions of the 1081 laser rays (the scan plane is the robot's)."""
         pos, rot = self.robot.pose()
-        return pos + rot @ self.desc.laser.xyz, sensors.laser_directions() @ rot.T
+        return pos + rot @ self.desc.laser.xyz, planar_directions(sensors.laser_angles(), rot)
+
+    def scene(self) -> Scene:
+        """The ray caster's scene with every moving body where it is now (synced once per time step)."""
+        if self._scene is None:
+            self._scene = WorldScene(self.client, self.lab, self.robot, self.user)
+        elif self._scene_t != self.t:
+            self._scene.sync()
+        self._scene_t = self.t
+        return self._scene.scene
 
     def laser(self) -> LaserTruth:
         origin, dirs = self.laser_rays()
-        ranges = pybullet_rays.cast(self.client, origin, dirs, sensors.LASER_RANGE)
+        ranges = self.scene().cast(origin, dirs, sensors.LASER_RANGE)
         return LaserTruth(self.t, sensors.laser_angles(), ranges)
 
     def camera(self) -> tuple[Vec, Vec]:
@@ -163,12 +176,12 @@ class World:
         k = self.desc.kinect
         return pos + rot @ k.translation, rot @ k.rotation
 
-    def depth(self, width: int = 320) -> DepthTruth:
-        cam = sensors.Pinhole.kinect(width)
+    def depth(self, width: int = 320, height: int = 240) -> DepthTruth:
+        """The Kinect's true depth image (Kinect v1 intrinsics, 58.5 x 45.6 deg)."""
+        k = Intrinsics.kinect_v1(width, height)
         origin, rot = self.camera()
-        s = pybullet_rays.cast(self.client, origin, cam.rays() @ rot.T, sensors.KINECT_RANGE)
-        return DepthTruth(self.t, s.reshape(cam.height, cam.width).astype(np.float32), cam.fx, cam.fy,
-                          cam.cx, cam.cy)
+        depth = self.scene().depth_image(rot, origin, k, sensors.KINECT_RANGE)
+        return DepthTruth(self.t, depth.astype(np.float32), k.fx, k.fy, k.cx, k.cy)
 
     def skeleton(self) -> SkeletonTruth:
         sk = self.user.skeleton()

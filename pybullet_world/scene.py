@@ -1,0 +1,117 @@
+"""The ray caster's scene of the world, kept in step with the pybullet bodies.
+
+The lab's primitives are added once; the robot's links (as seen: a wheel is a cylinder here though it
+rolls as a ball), the linkage and the user's segments are re-placed from pybullet's poses before each
+frame, all at once with array arithmetic (one primitive at a time cost over 1 ms per frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+from numpy.typing import NDArray
+
+from pybullet_world import raycast
+from pybullet_world.lab import Lab
+from pybullet_world.robot import Robot
+from pybullet_world.rotations import from_rpy, rz
+from pybullet_world.urdf import Shape
+from pybullet_world.user import Person
+
+Vec = NDArray[np.float64]
+
+
+def quat_matrices(q: Vec) -> Vec:
+    """(N, 3, 3) rotations of (N, 4) pybullet (x, y, z, w) quaternions."""
+    x, y, z, w = q.T
+    m = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                  2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                  2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1)
+    return m.reshape(-1, 3, 3)
+
+
+class SyncedScene(raycast.Scene):
+    """A Scene whose moving primitives are all re-placed in one call."""
+
+    def set_rows(self, handles: NDArray[np.int64], rows: Vec, bounds: Vec) -> None:
+        """Rows in raycast's packed layouts, with their axis-aligned bounds (lo, hi), for `handles`."""
+        self._rows[handles] = rows
+        self._bounds[handles] = bounds
+
+
+def _placeholder(scene: raycast.Scene, shape: Shape) -> int:
+    z = np.zeros(3)
+    if shape.kind == "box":
+        return scene.add_box(z, np.asarray(shape.size) / 2)
+    if shape.kind == "sphere":
+        return scene.add_sphere(z, shape.size[0])
+    add = scene.add_capsule if shape.kind == "capsule" else scene.add_cylinder
+    return add(z, np.array([0.0, 0.0, shape.size[1]]), shape.size[0])
+
+
+class WorldScene:
+    def __init__(self, client: int, lab: Lab, robot: Robot, user: Person) -> None:
+        self.client, self.robot, self.user = client, robot, user
+        s = self.scene = SyncedScene()
+        s.add_box(lab.room.center, lab.room.half)
+        for box in lab.bumps:
+            s.add_box(box.center, box.half, rz(box.yaw))
+        for c in lab.cylinders:
+            s.add_cylinder((c.x, c.y, 0.0), (c.x, c.y, c.height), c.radius)
+        index = {p.getJointInfo(robot.body, i, physicsClientId=client)[12].decode(): i
+                 for i in range(p.getNumJoints(robot.body, physicsClientId=client))}
+        robot_shapes = [(index.get(name, -1), shape)
+                        for name, shapes in robot.visuals.items() for shape in shapes]
+        self._links = sorted({link for link, _ in robot_shapes if link >= 0})
+        self._user_bodies = list(user.bodies.values())
+        # Each moving primitive's frame: a robot link (its index in _links, -1 for the chassis = base) or,
+        # after the robot's, a user segment's body.
+        shapes = [shape for _, shape in robot_shapes] + [user.shapes[n] for n in user.bodies]
+        self._frame = np.array([self._links.index(k) + 1 if k >= 0 else 0 for k, _ in robot_shapes]
+                               + [1 + len(self._links) + i for i in range(len(self._user_bodies))])
+        self._handles = np.array([_placeholder(s, shape) for shape in shapes], dtype=np.int64)
+        self._offset = np.array([shape.xyz for shape in shapes], dtype=float)
+        self._rot = np.array([from_rpy(*shape.rpy) for shape in shapes])
+        self._kind = np.array([shape.kind for shape in shapes])
+        self._size = np.array([(*shape.size, 0.0, 0.0)[:3] for shape in shapes], dtype=float)
+        self.sync()
+
+    def _frames(self) -> tuple[Vec, Vec]:
+        c = self.client
+        base = p.getBasePositionAndOrientation(self.robot.body, physicsClientId=c)
+        links = p.getLinkStates(self.robot.body, self._links, computeForwardKinematics=True,
+                                physicsClientId=c)
+        users = [p.getBasePositionAndOrientation(b, physicsClientId=c) for b in self._user_bodies]
+        # The chassis is the base, its centre of mass at its link origin (robot.py).
+        pos = np.array([base[0], *(s[4] for s in links), *(u[0] for u in users)])
+        orn = np.array([base[1], *(s[5] for s in links), *(u[1] for u in users)])
+        return pos, quat_matrices(orn)
+
+    def sync(self) -> None:
+        """Move the robot, linkage and user primitives to the bodies' current poses."""
+        self.user.pose_body()
+        pos, rot = self._frames()
+        frame_rot = rot[self._frame]
+        centre = pos[self._frame] + np.einsum("nij,nj->ni", frame_rot, self._offset)
+        r = frame_rot @ self._rot
+        rows = np.zeros((len(self._handles), 15))
+        lo, hi = centre.copy(), centre.copy()
+        kind, size = self._kind, self._size
+        box, sphere, seg = kind == "box", kind == "sphere", (kind == "capsule") | (kind == "cylinder")
+        half = size[box] / 2
+        rows[box, :3], rows[box, 3:6], rows[box, 6:15] = centre[box], half, r[box].reshape(-1, 9)
+        reach = np.einsum("nij,nj->ni", np.abs(r[box]), half)
+        lo[box], hi[box] = centre[box] - reach, centre[box] + reach
+        rows[sphere, :3], rows[sphere, 3] = centre[sphere], size[sphere, 0]
+        lo[sphere] -= size[sphere, :1]
+        hi[sphere] += size[sphere, :1]
+        # capsules: length between the cap centres (pybullet's); cylinders are capped
+        axis = r[seg][:, :, 2]
+        a = centre[seg] - axis * (size[seg, 1:2] / 2)
+        b = centre[seg] + axis * (size[seg, 1:2] / 2)
+        radius = size[seg, :1]
+        rows[seg, :3], rows[seg, 3:6], rows[seg, 6] = a, b, radius[:, 0]
+        cyl = kind[seg] == "cylinder"
+        reach = np.where(cyl[:, None], radius * np.sqrt(np.clip(1.0 - axis * axis, 0.0, 1.0)), radius)
+        lo[seg], hi[seg] = np.minimum(a, b) - reach, np.maximum(a, b) + reach
+        self.scene.set_rows(self._handles, rows, np.hstack([lo, hi]))
