@@ -2,7 +2,7 @@
 
 Decisions: the room is 5 m x 6 m with the origin in a corner; the landmarks' 4 x 4 grid at 1 m spacing
 spans the track's corners (1, 1.5)...(4, 4.5); the cylinders are 1 m tall; "rough" is a seeded field of
-low strips (1-2.5 cm, like cable covers and thresholds) that the wheels and casters roll over.
+low strips (1-2 cm, like cable covers and thresholds) that the wheels and casters roll over.
 """
 
 from __future__ import annotations
@@ -74,18 +74,23 @@ def _box_body(client: int, box: Box) -> int:
                                  physicsClientId=client))
 
 
-def _bumps(rng: np.random.Generator, count: int) -> list[Box]:
-    out = []
-    for _ in range(count):
-        h = float(rng.uniform(0.01, 0.025))
+def _bumps(rng: np.random.Generator, count: int, clear: list[tuple[float, float, float]]) -> list[Box]:
+    out: list[Box] = []
+    while len(out) < count:
+        h = float(rng.uniform(0.01, 0.02))
         centre = (float(rng.uniform(0.5, ROOM[0] - 0.5)), float(rng.uniform(0.5, ROOM[1] - 0.5)), h / 2)
         out.append(Box(centre,
                        (float(rng.uniform(0.15, 0.5)), float(rng.uniform(0.015, 0.05)), h / 2),
                        float(rng.uniform(0.0, math.pi))))
+        # A bump under where a body starts would trap it: draw again.
+        if any(math.dist(centre[:2], (x, y)) < r + out[-1].half[0] for x, y, r in clear):
+            out.pop()
     return out
 
 
-def build(client: int, floor: str = "flat", seed: int = 0, bumps: int = 60) -> Lab:
+def build(client: int, floor: str = "flat", seed: int = 0, bumps: int = 60,
+          clear: list[tuple[float, float, float]] | None = None) -> Lab:
+    """The lab; a rough floor's bumps keep off the discs `clear` (x, y, radius) where bodies start."""
     if floor not in ("flat", "rough"):
         raise ValueError(f"floor must be 'flat' or 'rough', got {floor!r}")
     lab = Lab(floor)
@@ -101,7 +106,7 @@ def build(client: int, floor: str = "flat", seed: int = 0, bumps: int = 60) -> L
         Box((w / 2, d / 2, CEILING + t / 2), (w / 2 + t, d / 2 + t, t / 2)),
     ]
     if floor == "rough":
-        lab.bumps = _bumps(np.random.default_rng(seed), bumps)
+        lab.bumps = _bumps(np.random.default_rng(seed), bumps, clear or [])
     for box in lab.walls + lab.bumps:
         body = _box_body(client, box)
         p.changeDynamics(body, -1, lateralFriction=FLOOR_FRICTION, physicsClientId=client)

@@ -19,7 +19,7 @@ from pybullet_world.spec import Description
 
 WHEEL_MASS = 3.0  # kg, 13-inch wheel with hub
 WHEEL_WIDTH = 0.05
-CASTER_RADIUS = 0.04
+CASTER_RADIUS = 0.06  # m: climbs the rough floor's 2 cm strips
 DECK_BOTTOM, DECK_TOP = 0.08, 0.26  # m above the floor: the laser at 0.30 looks over the deck
 MAST_SIZE = 0.08
 MAST_GAP = 0.05  # m between the mast's top and the lead base (the Kinect's pinhole)

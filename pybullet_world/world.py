@@ -49,8 +49,9 @@ class World:
         p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=c)
         p.setPhysicsEngineParameter(fixedTimeStep=dt, numSolverIterations=SOLVER_ITERATIONS,
                                     deterministicOverlappingPairs=1, physicsClientId=c)
-        self.lab = lab_mod.build(c, floor, seed)
         x, y, yaw = start
+        behind = (x - (follow_distance + 0.3) * math.cos(yaw), y - (follow_distance + 0.3) * math.sin(yaw))
+        self.lab = lab_mod.build(c, floor, seed, clear=[(x, y, 0.5), (*behind, 0.4)])
         self.robot = Robot(c, desc, x, y, yaw)
         base, _ = self.base_frame()
         heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])

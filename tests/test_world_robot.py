@@ -37,7 +37,8 @@ def test_equal_wheel_torques_drive_straight() -> None:
         assert left.speed > 1.0
         assert right.speed == pytest.approx(left.speed, rel=0.01)
         # Rolling without slip: the wheel turns through the distance over the radius.
-        assert (left.angle - wheel0) * DESC.base.wheel_radius == pytest.approx(float(travel @ heading), rel=0.02)
+        rolled = (left.angle - wheel0) * DESC.base.wheel_radius
+        assert rolled == pytest.approx(float(travel @ heading), rel=0.02)
 
 
 def test_opposite_wheel_torques_turn_in_place() -> None:
@@ -68,3 +69,17 @@ def test_pose_truth_places_the_robot_frame_on_the_floor_and_the_stargazer_on_it(
         pose = w.pose()
         assert abs(pose.position[2]) < 0.002
         assert np.allclose(pose.stargazer, pose.position + pose.rotation @ DESC.stargazer.xyz)
+
+
+def test_a_rough_floor_shakes_the_base() -> None:
+    shake = {}
+    for floor in ("flat", "rough"):
+        with world(LET_GO, floor=floor, seed=1, start=(1.0, 0.8, 0.0)) as w:
+            linkage.reset(w.client, w.robot.lead, [0.0] * 8)
+            hold_linkage(w)
+            servo = drive(w, 0.8, 0.0, 1.0)  # accelerating pitches the base on its casters: skip it
+            rates: list[float] = []
+            drive(w, 0.8, 0.0, 2.5, servo, lambda w: rates.append(float(np.hypot(*w.pose().angular_velocity[:2]))))
+            shake[floor] = float(np.sqrt(np.mean(np.square(rates))))
+    assert shake["rough"] > 0.05  # rad/s of roll/pitch rate, RMS
+    assert shake["rough"] > 10 * shake["flat"]
