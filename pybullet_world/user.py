@@ -45,6 +45,7 @@ class Dimensions:
     # The neutral grip, from the right shoulder in the heading frame: |offset| = TRIM_SPEED (eq. 18).
     grip_forward: float = 0.35
     grip_down: float = 0.2
+    hip_shift: float = 0.2  # how far the hips go back per unit sin(waist bend)
 
     @property
     def leg(self) -> float:
@@ -141,7 +142,8 @@ class Person:
 
     def __init__(self, client: int, spec: UserSpec, policy: UserPolicy, x: float, y: float, heading: float,
                  follow_distance: float = 0.75, max_speed: float = 1.6, max_accel: float = 1.5,
-                 max_turn_rate: float = 2.0, gait: Gait | None = None) -> None:
+                 max_turn_rate: float = 2.0, gait: Gait | None = None, hand_speed: float = 0.5,
+                 bend_rate: float = 1.0) -> None:
         if spec.handedness != "right":
             raise ValueError("the user model grips with the right hand (the paper's right-hander)")
         self.client = client
@@ -150,6 +152,8 @@ class Person:
         self.gait = gait or Gait()
         self.follow_distance, self.max_speed = follow_distance, max_speed
         self.max_accel, self.max_turn_rate = max_accel, max_turn_rate
+        self.hand_speed, self.bend_rate = hand_speed, bend_rate
+        self._last_target: Vec | None = None
         self.position = np.array([x, y], dtype=float)
         self.velocity = np.zeros(2)
         self.heading = heading
@@ -175,10 +179,13 @@ class Person:
         """Advance the user to time t: policy, following the lead base, gait, pose."""
         obs = UserObservation(t, self.position.copy(), self.heading, float(np.linalg.norm(self.velocity)),
                               lead_base[:2].copy(), robot_heading, robot_speed)
-        self.command = self.policy.command(obs)
+        self.command = self._limit(self.policy.command(obs), dt)
         behind = np.array([math.cos(robot_heading), math.sin(robot_heading)])
         target = lead_base[:2] - self.follow_distance * behind
-        want = 2.0 * (target - self.position)  # the pull of the lead: close the gap in about 0.5 s
+        # The user feels the lead's pull: walks with it (its velocity) and closes any gap in about 0.5 s.
+        lead_velocity = (target - self._last_target) / dt if self._last_target is not None else np.zeros(2)
+        self._last_target = target
+        want = lead_velocity + 2.0 * (target - self.position)
         n = float(np.linalg.norm(want))
         if n > self.max_speed:
             want *= self.max_speed / n
@@ -198,6 +205,14 @@ class Person:
         self.steps += int((self.phase - math.pi / 2) // math.pi - (before - math.pi / 2) // math.pi)
         self._trunk()
 
+    def _limit(self, want: UserCommand, dt: float) -> UserCommand:
+        """A hand moves at most `hand_speed`, the waist bends at most `bend_rate`: no jumps."""
+        now, h, b = self.command, self.hand_speed * dt, self.bend_rate * dt
+        return UserCommand(now.hand_forward + float(np.clip(want.hand_forward - now.hand_forward, -h, h)),
+                           now.hand_left + float(np.clip(want.hand_left - now.hand_left, -h, h)),
+                           now.waist_bend + float(np.clip(want.waist_bend - now.waist_bend, -b, b)),
+                           want.grip)
+
     def _trunk(self) -> None:
         """Every step: pelvis, torso, head and the gripping arm (its hand holds the handle)."""
         dim, g = self.dim, self.gait
@@ -206,17 +221,22 @@ class Person:
         swing = amp * math.sin(self.phase)
         drop = g.bounce_share * dim.leg * (1.0 - math.cos(swing))
         heading = rz(self.heading)
-        pelvis = np.array([*self.position, dim.foot + dim.leg - drop])
-        self.pelvis_rot = heading
         c = self.command
+        # Bending forward, a person pushes the hips back to stay balanced over the feet.
+        back = dim.hip_shift * math.sin(c.waist_bend)
+        pelvis = np.array([self.position[0] - back * heading[0, 0], self.position[1] - back * heading[1, 0],
+                           dim.foot + dim.leg - drop])
+        self.pelvis_rot = heading
         torso_rot = heading @ ry(c.waist_bend)
         waist = pelvis + heading @ np.array([0.0, 0.0, dim.waist])
         pose = {"pelvis": (pelvis, heading), "torso": (waist, torso_rot),
                 "head": (waist + torso_rot @ np.array([0.0, 0.0, dim.torso + dim.neck]), torso_rot)}
         shoulder = {side: waist + torso_rot @ np.array([0.0, y, dim.torso])
                     for side, y in (("right", -dim.shoulder_half_width), ("left", dim.shoulder_half_width))}
-        # The grip target is in the heading frame, from the upright shoulder: bending does not move it.
-        upright = waist + heading @ np.array([0.0, -dim.shoulder_half_width, dim.torso])
+        # The grip target is in the heading frame, from where the shoulder is upright: bending does not move
+        # the hand, so the shoulder-hand line turns against the chest's normal (theta_V, sec. 3.2).
+        upright = (np.array([*self.position, pelvis[2]]) + heading @ np.array([0.0, 0.0, dim.waist])
+                   + heading @ np.array([0.0, -dim.shoulder_half_width, dim.torso]))
         reach = np.array([dim.grip_forward + c.hand_forward, c.hand_left, -dim.grip_down])
         target = upright + heading @ reach
         elbow_hint = heading @ np.array([-0.3, -0.5, -1.0])  # elbow down, out and back

@@ -36,6 +36,9 @@ from pybullet_world.user import Person
 GRAVITY = 9.81
 PHYSICS_HZ = 240.0
 SOLVER_ITERATIONS = 20  # enough for the grip and the contacts (pybullet's 50 costs twice as much)
+# Error reduction of joints and constraints per step: at pybullet's 0.2 the handle trails a walking hand by
+# 2 cm (changeConstraint's own erp is not used by the solver), at 0.8 by 1 mm.
+GRIP_ERP = 0.8
 START = (1.0, 1.5, math.pi / 2)  # the track's first corner (sec. 4.2), facing +y
 
 
@@ -47,7 +50,7 @@ class World:
         self.client = p.connect(p.DIRECT)
         c = self.client
         p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=c)
-        p.setPhysicsEngineParameter(fixedTimeStep=dt, numSolverIterations=SOLVER_ITERATIONS,
+        p.setPhysicsEngineParameter(fixedTimeStep=dt, numSolverIterations=SOLVER_ITERATIONS, erp=GRIP_ERP,
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         x, y, yaw = start
         behind = (x - (follow_distance + 0.3) * math.cos(yaw), y - (follow_distance + 0.3) * math.sin(yaw))

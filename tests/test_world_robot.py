@@ -78,8 +78,10 @@ def test_a_rough_floor_shakes_the_base() -> None:
             linkage.reset(w.client, w.robot.lead, [0.0] * 8)
             hold_linkage(w)
             servo = drive(w, 0.8, 0.0, 1.0)  # accelerating pitches the base on its casters: skip it
-            rates: list[float] = []
-            drive(w, 0.8, 0.0, 2.5, servo, lambda w: rates.append(float(np.hypot(*w.pose().angular_velocity[:2]))))
+            rates = []
+            for _ in range(600):
+                drive(w, 0.8, 0.0, w.dt, servo)
+                rates.append(float(np.hypot(*w.pose().angular_velocity[:2])))
             shake[floor] = float(np.sqrt(np.mean(np.square(rates))))
     assert shake["rough"] > 0.05  # rad/s of roll/pitch rate, RMS
     assert shake["rough"] > 10 * shake["flat"]
