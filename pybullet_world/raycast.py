@@ -336,24 +336,56 @@ def _cast_ids(o: F64, d: F64, kinds: NDArray[np.int64], rows: F64, bounds: F64, 
 
 
 @numba.njit(cache=True)
-def _pixel_window(b: F64, r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, width: int,
-                  height: int) -> tuple[int, int, int, int]:
-    """A conservative pixel rectangle [u0, u1) x [v0, v1) covering the projection of the bounds b."""
+def _hull_points(kind: int, p: F64, b: F64) -> F64:
+    """Points whose convex hull holds the primitive: a box's own 8 corners, the 8 corners of the cubes
+    round a segment's two ends, else the 8 corners of its bounds (tighter than the bounds for anything
+    turned or slanted)."""
+    if kind == BOX:
+        pts = np.empty((8, 3))
+        for c in range(8):
+            hx = p[3] if c & 1 else -p[3]
+            hy = p[4] if c & 2 else -p[4]
+            hz = p[5] if c & 4 else -p[5]
+            for i in range(3):
+                pts[c, i] = p[i] + p[6 + 3 * i] * hx + p[7 + 3 * i] * hy + p[8 + 3 * i] * hz
+        return pts
+    if kind == CAPSULE or kind == CYLINDER:
+        pts = np.empty((16, 3))
+        for e in range(2):
+            for c in range(8):
+                pts[8 * e + c, 0] = p[3 * e] + (p[6] if c & 1 else -p[6])
+                pts[8 * e + c, 1] = p[3 * e + 1] + (p[6] if c & 2 else -p[6])
+                pts[8 * e + c, 2] = p[3 * e + 2] + (p[6] if c & 4 else -p[6])
+        return pts
+    pts = np.empty((8, 3))
+    for c in range(8):
+        pts[c, 0] = b[3] if c & 1 else b[0]
+        pts[c, 1] = b[4] if c & 2 else b[1]
+        pts[c, 2] = b[5] if c & 4 else b[2]
+    return pts
+
+
+@numba.njit(cache=True)
+def _pixel_window(kind: int, p: F64, b: F64, r: F64, t: F64, fx: float, fy: float, cx: float, cy: float,
+                  width: int, height: int) -> tuple[int, int, int, int]:
+    """A conservative pixel rectangle [u0, u1) x [v0, v1) covering the projection of the primitive."""
     if b[0] == -math.inf:
         return 0, width, 0, height
+    pts = _hull_points(kind, p, b)
+    n = len(pts)
     xlo = ylo = math.inf
     xhi = yhi = -math.inf
     behind = 0
-    # The view frustum's side planes (x = x0 z, x = x1 z, y = y0 z, y = y1 z): bounds wholly outside one
-    # of them are not seen, even when they straddle the image plane (a mast just below the camera).
+    # The view frustum's side planes (x = x0 z, x = x1 z, y = y0 z, y = y1 z): a hull wholly outside one
+    # of them is not seen, even when it straddles the image plane (a mast just below the camera).
     x0, x1 = (-0.5 - cx) / fx, (width - 0.5 - cx) / fx
     y0, y1 = (-0.5 - cy) / fy, (height - 0.5 - cy) / fy
     left = right = top = bottom = 0
-    for c in range(8):
-        px = (b[3] if c & 1 else b[0]) - t[0]
-        py = (b[4] if c & 2 else b[1]) - t[1]
-        pz = (b[5] if c & 4 else b[2]) - t[2]
-        # corner in the optical frame: R^T (p - t)
+    for c in range(n):
+        px = pts[c, 0] - t[0]
+        py = pts[c, 1] - t[1]
+        pz = pts[c, 2] - t[2]
+        # point in the optical frame: R^T (p - t)
         z = r[0, 2] * px + r[1, 2] * py + r[2, 2] * pz
         xz = r[0, 0] * px + r[1, 0] * py + r[2, 0] * pz
         yz = r[0, 1] * px + r[1, 1] * py + r[2, 1] * pz
@@ -366,10 +398,10 @@ def _pixel_window(b: F64, r: F64, t: F64, fx: float, fy: float, cx: float, cy: f
             continue
         x, y = xz / z, yz / z
         xlo, xhi, ylo, yhi = min(xlo, x), max(xhi, x), min(ylo, y), max(yhi, y)
-    if behind == 8 or left == 8 or right == 8 or top == 8 or bottom == 8:
+    if behind == n or left == n or right == n or top == n or bottom == n:
         return 0, 0, 0, 0
     if behind:
-        return 0, width, 0, height  # straddles the image plane: no finite bound (rare, safe)
+        return 0, width, 0, height  # straddles the image plane: no finite bound (safe)
     u0 = max(0, math.floor(cx + fx * xlo))
     u1 = min(width, math.ceil(cx + fx * xhi) + 1)
     v0 = max(0, math.floor(cy + fy * ylo))
@@ -386,7 +418,7 @@ def _depth(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, kinds: ND
     for j in range(len(kinds)):
         kind = kinds[j]
         p = rows[j]
-        u0, u1, v0, v1 = _pixel_window(bounds[j], r, t, fx, fy, cx, cy, width, height)
+        u0, u1, v0, v1 = _pixel_window(kind, p, bounds[j], r, t, fx, fy, cx, cy, width, height)
         for v in range(v0, v1):
             y = (v - cy) / fy
             for u in range(u0, u1):

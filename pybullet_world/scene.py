@@ -60,8 +60,11 @@ class WorldScene:
             s.add_cylinder((c.x, c.y, 0.0), (c.x, c.y, c.height), c.radius)
         index = {p.getJointInfo(robot.body, i, physicsClientId=client)[12].decode(): i
                  for i in range(p.getNumJoints(robot.body, physicsClientId=client))}
+        # Sec. 3.1 puts the Kinect's pinhole at the linkage base, so the first link (within 5 cm of it)
+        # would be inside the Kinect's housing: it is left out of what the sensors see.
+        housed = f"lead_{robot.desc.linkage.joints[0].name}"
         robot_shapes = [(index.get(name, -1), shape)
-                        for name, shapes in robot.visuals.items() for shape in shapes]
+                        for name, shapes in robot.visuals.items() if name != housed for shape in shapes]
         self._links = sorted({link for link, _ in robot_shapes if link >= 0})
         self._user_bodies = list(user.bodies.values())
         # Each moving primitive's frame: a robot link (its index in _links, -1 for the chassis = base) or,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pybullet as pb
 import pytest
 from world_helpers import LET_GO, drive, world
 
@@ -49,6 +50,8 @@ def test_laser_and_depth_agree_with_pybullets_rays() -> None:
     the exact checks are the geometric ones above."""
     with world() as w:
         drive(w, 0.4, 0.2, 1.0)
+        # The first link sits in the Kinect's housing (scene.py): hide it from pybullet's rays too.
+        pb.setCollisionFilterGroupMask(w.robot.body, w.robot.lead.joints[0], 0, 0, physicsClientId=w.client)
         scan = w.laser()
         origin, dirs = w.laser_rays()
         ref = pybullet_rays.cast(w.client, origin, dirs, sensors.LASER_RANGE)
