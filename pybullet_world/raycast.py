@@ -349,7 +349,7 @@ def _hull_points(kind: int, p: F64, b: F64) -> F64:
             for i in range(3):
                 pts[c, i] = p[i] + p[6 + 3 * i] * hx + p[7 + 3 * i] * hy + p[8 + 3 * i] * hz
         return pts
-    if kind == CAPSULE or kind == CYLINDER:
+    if CAPSULE <= kind <= CYLINDER:  # the two segment kinds
         pts = np.empty((16, 3))
         for e in range(2):
             for c in range(8):
