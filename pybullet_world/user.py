@@ -20,6 +20,7 @@ from pybullet_world import urdf
 from pybullet_world.policy import UserCommand, UserObservation, UserPolicy
 from pybullet_world.rotations import matrix, quat, ry, rz
 from pybullet_world.spec import User as UserSpec
+from pybullet_world.truth import SkeletonTruth
 
 Vec = NDArray[np.float64]
 
@@ -50,18 +51,6 @@ class Dimensions:
     @property
     def leg(self) -> float:
         return self.thigh + self.shin
-
-
-@dataclass(frozen=True)
-class Skeleton:
-    """The joints OpenNI reports, in the world frame."""
-
-    head: Vec
-    left_shoulder: Vec
-    right_shoulder: Vec
-    torso: Vec
-    left_hand: Vec
-    right_hand: Vec
 
 
 def arm_ik(shoulder: Vec, target: Vec, l1: float, l2: float, elbow_hint: Vec) -> tuple[Vec, Vec]:
@@ -279,15 +268,16 @@ class Person:
             p.resetBasePositionAndOrientation(body, pos, quat(rot), physicsClientId=self.client)
 
     # -- truth ------------------------------------------------------------------------------------------
-    def skeleton(self) -> Skeleton:
-        """OpenNI's joints read back from the posed bodies: head centre, shoulders, mid-chest, hands."""
+    def skeleton(self, t: float) -> SkeletonTruth:
+        """OpenNI's joints in the world frame, read back from the posed bodies: head centre, shoulders,
+        mid-chest, hands."""
         self.pose_body()
         frames = {n: p.getBasePositionAndOrientation(self.bodies[n], physicsClientId=self.client)
                   for n in ("head", "left_upper_arm", "right_upper_arm", "torso", "left_hand", "right_hand")}
         pos = {n: np.asarray(f[0], dtype=float) for n, f in frames.items()}
         torso = pos["torso"] + matrix(frames["torso"][1]) @ np.array([0.0, 0.0, self.dim.torso_joint])
-        return Skeleton(pos["head"], pos["left_upper_arm"], pos["right_upper_arm"], torso, pos["left_hand"],
-                        pos["right_hand"])
+        return SkeletonTruth(t, pos["head"], pos["left_upper_arm"], pos["right_upper_arm"], torso,
+                             pos["left_hand"], pos["right_hand"])
 
 
 def _arm_frames(shoulder: Vec, elbow: Vec, hand: Vec, fallback_axis: Vec) -> tuple[Vec, Vec]:

@@ -7,6 +7,7 @@ the last step; nothing here reads a clock, so a seeded run is reproducible bit f
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -188,10 +189,9 @@ class World:
         return DepthTruth(self.t, depth.astype(np.float32), k.fx, k.fy, k.cx, k.cy)
 
     def skeleton(self) -> SkeletonTruth:
-        sk = self.user.skeleton()
-        pts = self.to_base(np.array([sk.head, sk.left_shoulder, sk.right_shoulder, sk.torso, sk.left_hand,
-                                     sk.right_hand]))
-        return SkeletonTruth(self.t, *pts)
+        world = self.user.skeleton(self.t)
+        joints = [f.name for f in dataclasses.fields(SkeletonTruth) if f.name != "t"]
+        return SkeletonTruth(self.t, *self.to_base(np.array([getattr(world, n) for n in joints])))
 
     def handle_error(self) -> float:
         """Distance from the gripping hand to the grip point on the handle (m)."""

@@ -56,7 +56,7 @@ def test_walking_the_user_keeps_the_hand_on_the_handle_with_a_gait() -> None:
         def sample(w: World) -> None:
             pelvis_z.append(w.user.pose["pelvis"][0][2])
             errors.append(w.handle_error())
-            left_hand_x.append(user_frame(w, w.user.skeleton().left_hand)[0])
+            left_hand_x.append(user_frame(w, w.user.skeleton(w.t).left_hand)[0])
             due.append(w.user.gait.cadence(float(np.linalg.norm(w.user.velocity))) * w.dt)
 
         servo = drive(w, 0.8, 0.0, 1.0)
