@@ -16,6 +16,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from pybullet_world.rotations import clamp, norm
+
 
 @dataclass(frozen=True)
 class UserCommand:
@@ -85,14 +87,13 @@ class GoalSeekingPolicy:
         self.current = 0
 
     def command(self, obs: UserObservation) -> UserCommand:
-        while self.current < len(self.goals) and np.linalg.norm(
+        while self.current < len(self.goals) and norm(
                 self.goals[self.current] - obs.robot_position) < self.reach:
             self.current += 1
         if self.current == len(self.goals):
             return UserCommand(hand_forward=-self.max_forward)  # arrived: pull back to stop
         to_goal = self.goals[self.current] - obs.robot_position
         bearing = _wrap(math.atan2(to_goal[1], to_goal[0]) - obs.robot_heading)
-        forward = float(np.clip(self.speed_gain * (self.pace - obs.robot_speed), -self.max_forward,
-                                self.max_forward))
-        side = float(np.clip(self.turn_gain * bearing, -self.max_side, self.max_side))
+        forward = clamp(self.speed_gain * (self.pace - obs.robot_speed), -self.max_forward, self.max_forward)
+        side = clamp(self.turn_gain * bearing, -self.max_side, self.max_side)
         return UserCommand(hand_forward=forward, hand_left=side)

@@ -15,6 +15,7 @@ import pybullet as p
 from numpy.typing import NDArray
 
 from pybullet_world import linkage, rotations, urdf
+from pybullet_world.rotations import clamp
 from pybullet_world.spec import Description
 
 WHEEL_MASS = 3.0  # kg, 13-inch wheel with hub
@@ -166,8 +167,8 @@ class WheelSpeedServo:
         torques = []
         for i, (target, state) in enumerate(zip(targets, self.robot.wheel_states(), strict=True)):
             err = target - state.speed
-            self._integral[i] = float(np.clip(self._integral[i] + err * dt, -self.limit / self.ki,
-                                              self.limit / self.ki))
+            wind = self.limit / self.ki  # anti-windup: the integral alone may reach the torque limit
+            self._integral[i] = clamp(self._integral[i] + err * dt, -wind, wind)
             tau = self.kp * err + self.ki * self._integral[i]
-            torques.append(float(np.clip(tau, -self.limit, self.limit)))
+            torques.append(clamp(tau, -self.limit, self.limit))
         self.robot.set_wheel_torques(torques[0], torques[1])

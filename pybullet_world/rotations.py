@@ -46,3 +46,16 @@ def matrix(q: tuple[float, ...] | list[float]) -> Mat:
 def from_rpy(roll: float, pitch: float, yaw: float) -> Mat:
     """URDF's fixed-axis roll, pitch, yaw: Rz(yaw) Ry(pitch) Rx(roll)."""
     return rz(yaw) @ ry(pitch) @ rx(roll)
+
+
+# Plain-float helpers: numpy's per-call overhead on 3-vectors cost more than the user model's arithmetic.
+def clamp(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+def norm(v: Mat) -> float:
+    return math.sqrt(float(v @ v))
+
+
+def cross(a: Mat, b: Mat) -> Mat:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from pybullet_world import urdf
 from pybullet_world.policy import UserCommand, UserObservation, UserPolicy
-from pybullet_world.rotations import matrix, quat, ry, rz
+from pybullet_world.rotations import clamp, cross, matrix, norm, quat, ry, rz
 from pybullet_world.spec import User as UserSpec
 from pybullet_world.truth import SkeletonTruth
 
@@ -58,13 +58,13 @@ def arm_ik(shoulder: Vec, target: Vec, l1: float, l2: float, elbow_hint: Vec) ->
 
     A target out of reach is clamped onto the reachable shell along the shoulder-target line."""
     v = target - shoulder
-    dist = float(np.linalg.norm(v))
+    dist = norm(v)
     u = v / dist if dist > 1e-9 else np.array([1.0, 0.0, 0.0])
     d = min(max(dist, abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
     a = (l1 * l1 - l2 * l2 + d * d) / (2 * d)
     h = math.sqrt(max(0.0, l1 * l1 - a * a))
     perp = elbow_hint - float(elbow_hint @ u) * u
-    perp /= max(float(np.linalg.norm(perp)), 1e-9)
+    perp /= max(norm(perp), 1e-9)
     return shoulder + a * u + h * perp, shoulder + d * u
 
 
@@ -166,7 +166,7 @@ class Person:
     # -- motion -----------------------------------------------------------------------------------------
     def update(self, t: float, dt: float, lead_base: Vec, robot_heading: float, robot_speed: float) -> None:
         """Advance the user to time t: policy, following the lead base, gait, pose."""
-        obs = UserObservation(t, self.position.copy(), self.heading, float(np.linalg.norm(self.velocity)),
+        obs = UserObservation(t, self.position.copy(), self.heading, norm(self.velocity),
                               lead_base[:2].copy(), robot_heading, robot_speed)
         self.command = self._limit(self.policy.command(obs), dt)
         behind = np.array([math.cos(robot_heading), math.sin(robot_heading)])
@@ -175,19 +175,19 @@ class Person:
         lead_velocity = (target - self._last_target) / dt if self._last_target is not None else np.zeros(2)
         self._last_target = target
         want = lead_velocity + 2.0 * (target - self.position)
-        n = float(np.linalg.norm(want))
+        n = norm(want)
         if n > self.max_speed:
             want *= self.max_speed / n
         dv = want - self.velocity
-        n = float(np.linalg.norm(dv))
+        n = norm(dv)
         if n > self.max_accel * dt:
             dv *= self.max_accel * dt / n
         self.velocity += dv
         self.position += self.velocity * dt
         to_lead = lead_base[:2] - self.position
         turn = math.remainder(math.atan2(to_lead[1], to_lead[0]) - self.heading, 2 * math.pi)
-        self.heading += float(np.clip(turn, -self.max_turn_rate * dt, self.max_turn_rate * dt))
-        speed = float(np.linalg.norm(self.velocity))
+        self.heading += clamp(turn, -self.max_turn_rate * dt, self.max_turn_rate * dt)
+        speed = norm(self.velocity)
         before = self.phase
         self.phase += math.pi * self.gait.cadence(speed) * dt if speed > 0.05 else 0.0
         # A step lands each time the legs are spread widest (phase pi/2 + k pi).
@@ -197,15 +197,15 @@ class Person:
     def _limit(self, want: UserCommand, dt: float) -> UserCommand:
         """A hand moves at most `hand_speed`, the waist bends at most `bend_rate`: no jumps."""
         now, h, b = self.command, self.hand_speed * dt, self.bend_rate * dt
-        return UserCommand(now.hand_forward + float(np.clip(want.hand_forward - now.hand_forward, -h, h)),
-                           now.hand_left + float(np.clip(want.hand_left - now.hand_left, -h, h)),
-                           now.waist_bend + float(np.clip(want.waist_bend - now.waist_bend, -b, b)),
+        return UserCommand(now.hand_forward + clamp(want.hand_forward - now.hand_forward, -h, h),
+                           now.hand_left + clamp(want.hand_left - now.hand_left, -h, h),
+                           now.waist_bend + clamp(want.waist_bend - now.waist_bend, -b, b),
                            want.grip)
 
     def _trunk(self) -> None:
         """Every step: pelvis, torso, head and the gripping arm (its hand holds the handle)."""
         dim, g = self.dim, self.gait
-        speed = float(np.linalg.norm(self.velocity))
+        speed = norm(self.velocity)
         amp = g.hip_amplitude(speed, dim.leg) if speed > 0.05 else 0.0
         swing = amp * math.sin(self.phase)
         drop = g.bounce_share * dim.leg * (1.0 - math.cos(swing))
@@ -283,13 +283,13 @@ class Person:
 def _arm_frames(shoulder: Vec, elbow: Vec, hand: Vec, fallback_axis: Vec) -> tuple[Vec, Vec]:
     """Upper-arm and forearm rotations: each hangs along its -z, the elbow hinge is their common y."""
     upper, fore = elbow - shoulder, hand - elbow
-    z = -upper / np.linalg.norm(upper)
-    n = np.cross(upper, fore)
-    if np.linalg.norm(n) < 1e-9:
+    z = -upper / norm(upper)
+    n = cross(upper, fore)
+    if norm(n) < 1e-9:
         n = fallback_axis
     y = n - float(n @ z) * z
-    y /= np.linalg.norm(y)
-    r_upper = np.column_stack([np.cross(y, z), y, z])
-    f = r_upper.T @ (fore / np.linalg.norm(fore))
+    y /= norm(y)
+    r_upper = np.column_stack([cross(y, z), y, z])
+    f = r_upper.T @ (fore / norm(fore))
     # Turning by phi about y sends the forearm's -z to (-sin phi, 0, -cos phi).
     return r_upper, r_upper @ ry(math.atan2(-f[0], -f[2]))
