@@ -129,14 +129,30 @@ class Scene:
                 rotation: ArrayLike | None = None) -> None:
         self._set(handle, BOX, self._box_row(centre, half_extents, rotation))
 
-    def cast(self, origins: ArrayLike, directions: ArrayLike, max_range: float = math.inf) -> F64:
+    def cast(self, origins: ArrayLike, directions: ArrayLike, max_range: float = math.inf,
+             only: NDArray[np.bool_] | None = None) -> F64:
         """Distance along each ray to the first hit (in units of |direction|), inf where nothing is hit
-        within max_range. origins: (3,) or (N, 3); directions: (N, 3)."""
+        within max_range. origins: (3,) or (N, 3); directions: (N, 3). `only`: a mask of the primitives
+        that can be hit at all (a caller's culling, e.g. those crossing a scanner's plane)."""
         d = np.ascontiguousarray(np.asarray(directions, float).reshape(-1, 3))
         o = np.ascontiguousarray(np.broadcast_to(np.asarray(origins, float), d.shape))
         out = np.empty(len(d))
-        _cast(o, d, self._kinds, self._rows, self._bounds, float(max_range), out)
+        if only is None:
+            _cast(o, d, self._kinds, self._rows, self._bounds, float(max_range), out)
+        else:
+            _cast(o, d, self._kinds[only], self._rows[only], self._bounds[only], float(max_range), out)
         return out
+
+    def crossing(self, point: ArrayLike, normal: ArrayLike) -> NDArray[np.bool_]:
+        """Mask of the primitives whose bounds meet the plane through `point` with `normal`."""
+        # planes (infinite bounds) meet almost any plane
+        finite = np.asarray(np.isfinite(self._bounds).all(axis=1, keepdims=True))
+        lo, hi = self._bounds[:, :3], self._bounds[:, 3:]
+        centre = np.where(finite, (lo + hi) / 2, 0.0)
+        half = np.where(finite, (hi - lo) / 2, 0.0)
+        n = np.asarray(normal, float)
+        distance = np.abs((centre - np.asarray(point, float)) @ n)
+        return np.asarray(~finite[:, 0] | (distance <= half @ np.abs(n)), dtype=np.bool_)
 
     def hit_ids(self, origins: ArrayLike, directions: ArrayLike,
                 max_range: float = math.inf) -> NDArray[np.int64]:

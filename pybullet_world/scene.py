@@ -2,11 +2,13 @@
 
 The lab's primitives are added once; the robot's links (as seen: a wheel is a cylinder here though it
 rolls as a ball), the linkage and the user's segments are re-placed from pybullet's poses before each
-frame, all at once with array arithmetic (one primitive at a time cost over 1 ms per frame).
+frame, all at once in one compiled loop (one primitive at a time through the Scene's setters cost over
+1 ms per frame, numpy array arithmetic 0.2 ms).
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pybullet as p
 from numpy.typing import NDArray
@@ -75,7 +77,9 @@ class WorldScene:
         self._handles = np.array([_placeholder(s, shape) for shape in shapes], dtype=np.int64)
         self._offset = np.array([shape.xyz for shape in shapes], dtype=float)
         self._rot = np.array([from_rpy(*shape.rpy) for shape in shapes])
-        self._kind = np.array([shape.kind for shape in shapes])
+        codes = {"box": raycast.BOX, "sphere": raycast.SPHERE, "capsule": raycast.CAPSULE,
+                 "cylinder": raycast.CYLINDER}
+        self._kind = np.array([codes[shape.kind] for shape in shapes], dtype=np.int64)
         self._size = np.array([(*shape.size, 0.0, 0.0)[:3] for shape in shapes], dtype=float)
         self.sync()
 
@@ -94,27 +98,36 @@ class WorldScene:
         """Move the robot, linkage and user primitives to the bodies' current poses."""
         self.user.pose_body()
         pos, rot = self._frames()
-        frame_rot = rot[self._frame]
-        centre = pos[self._frame] + np.einsum("nij,nj->ni", frame_rot, self._offset)
-        r = frame_rot @ self._rot
         rows = np.zeros((len(self._handles), 15))
-        lo, hi = centre.copy(), centre.copy()
-        kind, size = self._kind, self._size
-        box, sphere, seg = kind == "box", kind == "sphere", (kind == "capsule") | (kind == "cylinder")
-        half = size[box] / 2
-        rows[box, :3], rows[box, 3:6], rows[box, 6:15] = centre[box], half, r[box].reshape(-1, 9)
-        reach = np.einsum("nij,nj->ni", np.abs(r[box]), half)
-        lo[box], hi[box] = centre[box] - reach, centre[box] + reach
-        rows[sphere, :3], rows[sphere, 3] = centre[sphere], size[sphere, 0]
-        lo[sphere] -= size[sphere, :1]
-        hi[sphere] += size[sphere, :1]
-        # capsules: length between the cap centres (pybullet's); cylinders are capped
-        axis = r[seg][:, :, 2]
-        a = centre[seg] - axis * (size[seg, 1:2] / 2)
-        b = centre[seg] + axis * (size[seg, 1:2] / 2)
-        radius = size[seg, :1]
-        rows[seg, :3], rows[seg, 3:6], rows[seg, 6] = a, b, radius[:, 0]
-        cyl = kind[seg] == "cylinder"
-        reach = np.where(cyl[:, None], radius * np.sqrt(np.clip(1.0 - axis * axis, 0.0, 1.0)), radius)
-        lo[seg], hi[seg] = np.minimum(a, b) - reach, np.maximum(a, b) + reach
-        self.scene.set_rows(self._handles, rows, np.hstack([lo, hi]))
+        bounds = np.empty((len(self._handles), 6))
+        _place(pos, rot, self._frame, self._offset, self._rot, self._kind, self._size, rows, bounds)
+        self.scene.set_rows(self._handles, rows, bounds)
+
+
+@numba.njit(cache=True)
+def _place(pos: Vec, rot: Vec, frame: NDArray[np.int64], offset: Vec, local: Vec, kind: NDArray[np.int64],
+           size: Vec, rows: Vec, bounds: Vec) -> None:
+    """Each primitive's row (raycast's packed layouts) and bounds from its frame's pose."""
+    for j in range(len(frame)):
+        f = frame[j]
+        r = rot[f] @ local[j]
+        c = pos[f] + rot[f] @ offset[j]
+        k = kind[j]
+        if k == raycast.BOX:
+            half = size[j] / 2
+            rows[j, :3], rows[j, 3:6], rows[j, 6:15] = c, half, r.ravel()
+            reach = np.abs(r) @ half
+            bounds[j, :3], bounds[j, 3:] = c - reach, c + reach
+        elif k == raycast.SPHERE:
+            rows[j, :3], rows[j, 3] = c, size[j, 0]
+            bounds[j, :3], bounds[j, 3:] = c - size[j, 0], c + size[j, 0]
+        else:  # capsule (length between the cap centres, as pybullet's) or capped cylinder
+            axis = r[:, 2] * (size[j, 1] / 2)
+            a, b, radius = c - axis, c + axis, size[j, 0]
+            rows[j, :3], rows[j, 3:6], rows[j, 6] = a, b, radius
+            if k == raycast.CYLINDER:  # its discs reach radius * sqrt(1 - axis_i^2) along axis i
+                u = r[:, 2]
+                reach = radius * np.sqrt(np.maximum(1.0 - u * u, 0.0))
+            else:
+                reach = np.full(3, radius)
+            bounds[j, :3], bounds[j, 3:] = np.minimum(a, b) - reach, np.maximum(a, b) + reach

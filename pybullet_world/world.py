@@ -172,7 +172,10 @@ class World:
 
     def laser(self) -> LaserTruth:
         origin, dirs = self.laser_rays()
-        ranges = self.scene().cast(origin, dirs, sensors.LASER_RANGE)
+        scene = self.scene()
+        # Every ray lies in the robot's x-y plane: only what crosses that plane can be hit.
+        in_plane = scene.crossing(origin, self.robot.pose()[1][:, 2])
+        ranges = scene.cast(origin, dirs, sensors.LASER_RANGE, in_plane)
         return LaserTruth(self.t, sensors.laser_angles(), ranges)
 
     def camera(self) -> tuple[Vec, Vec]:

@@ -55,6 +55,8 @@ def test_laser_and_depth_agree_with_pybullets_rays() -> None:
         scan = w.laser()
         origin, dirs = w.laser_rays()
         ref = pybullet_rays.cast(w.client, origin, dirs, sensors.LASER_RANGE)
+        # Culling to what crosses the scan plane loses nothing.
+        assert np.array_equal(scan.ranges, w.scene().cast(origin, dirs, sensors.LASER_RANGE))
         used = abs(scan.angles) <= math.radians(90)  # beyond, pybullet's wheel is a ball
         diff = abs(scan.ranges[used] - ref[used])
         assert np.median(diff) < 1e-4
@@ -86,3 +88,12 @@ def test_depth_sees_the_users_chest_on_the_optical_axis() -> None:
             # kinect_v1's principal point is (w/2, h/2): that pixel looks along the optical axis.
             assert abs(frame.depth[height // 2, width // 2] - expected) < 0.002
             assert (frame.fx, frame.cx) == (Intrinsics.kinect_v1(width, height).fx, width / 2)
+
+
+def test_the_scan_plane_culling_keeps_what_a_tilted_scanner_sees() -> None:
+    """On the rough floor the scan plane tilts: the culled cast still equals the full one."""
+    with world(floor="rough", seed=2, start=(1.0, 0.8, 0.0)) as w:
+        for _ in range(6):
+            drive(w, 0.8, 0.1, 0.25)
+            origin, dirs = w.laser_rays()
+            assert np.array_equal(w.laser().ranges, w.scene().cast(origin, dirs, sensors.LASER_RANGE))
