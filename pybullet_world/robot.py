@@ -84,8 +84,8 @@ class Robot:
         self.desc = desc
         self.wheel_radius = desc.base.wheel_radius
         build = _build(desc)
-        # Implicit cylinders: by default pybullet turns URDF cylinders into hulls with a 4 cm margin.
         self.visuals = build.visuals  # link name -> shapes, for the ray caster
+        # Implicit cylinders: by default pybullet turns URDF cylinders into hulls with a 4 cm margin.
         self.body = build.load(client, "robot", (x, y, self.wheel_radius + 0.002),
                                p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER)
         p.resetBasePositionAndOrientation(self.body, (x, y, self.wheel_radius + 0.002),

@@ -13,15 +13,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-class Joint(Protocol):
-    @property
-    def name(self) -> str: ...
+class DhRow(Protocol):
+    """The constant part of a standard DH row."""
+
     @property
     def alpha(self) -> float: ...
     @property
     def a(self) -> float: ...
     @property
     def d(self) -> float: ...
+
+
+class Joint(DhRow, Protocol):
+    @property
+    def name(self) -> str: ...
     @property
     def lower(self) -> float: ...
     @property
@@ -29,15 +34,9 @@ class Joint(Protocol):
     def raw_from_theta(self, theta: float) -> float: ...
 
 
-class FixedRow(Protocol):
+class FixedRow(DhRow, Protocol):
     @property
     def theta(self) -> float: ...
-    @property
-    def alpha(self) -> float: ...
-    @property
-    def a(self) -> float: ...
-    @property
-    def d(self) -> float: ...
 
 
 class Linkage(Protocol):
