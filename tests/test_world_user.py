@@ -62,7 +62,7 @@ def test_walking_the_user_keeps_the_hand_on_the_handle_with_a_gait() -> None:
         servo = drive(w, 0.8, 0.0, 1.0)
         steps0 = w.user.steps
         drive(w, 0.8, 0.4, 2.5, servo, sample)
-        assert max(errors) < 0.03 and float(np.median(errors)) < 0.01
+        assert max(errors) < 0.005 and float(np.median(errors)) < 0.002
         speed = float(np.linalg.norm(w.user.velocity))
         assert speed == pytest.approx(0.8, abs=0.15)
         assert abs(w.user.steps - steps0 - sum(due)) <= 1.0  # steps at the gait's cadence
