@@ -435,6 +435,12 @@ def _depth(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, kinds: ND
         kind = kinds[j]
         p = rows[j]
         u0, u1, v0, v1 = _pixel_window(kind, p, bounds[j], r, t, fx, fy, cx, cy, width, height)
+        if kind == BOX:
+            _box_pixels(r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
+            continue
+        if CAPSULE <= kind <= CYLINDER:
+            _segment_pixels(kind, r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
+            continue
         for v in range(v0, v1):
             y = (v - cy) / fy
             for u in range(u0, u1):
@@ -445,3 +451,81 @@ def _depth(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, kinds: ND
                 hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
                 if hit < out[v, u]:
                     out[v, u] = hit
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def _box_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int, u1: int,
+                v0: int, v1: int, out: F64) -> None:
+    """_hit's slab test for one box over a pixel window, with what does not depend on the pixel taken
+    out of the loop (the room and the user's boxes are most of a frame's tests: 2.7x faster)."""
+    a = np.empty(3)  # box axis i . pixel direction = a_i x + b_i y + c_i
+    b = np.empty(3)
+    c = np.empty(3)
+    oo = np.empty(3)  # the camera on box axis i
+    for i in range(3):
+        ax, ay, az = p[6 + i], p[9 + i], p[12 + i]
+        a[i] = r[0, 0] * ax + r[1, 0] * ay + r[2, 0] * az
+        b[i] = r[0, 1] * ax + r[1, 1] * ay + r[2, 1] * az
+        c[i] = r[0, 2] * ax + r[1, 2] * ay + r[2, 2] * az
+        oo[i] = (t[0] - p[0]) * ax + (t[1] - p[1]) * ay + (t[2] - p[2]) * az
+    for v in range(v0, v1):
+        y = (v - cy) / fy
+        for u in range(u0, u1):
+            x = (u - cx) / fx
+            lo = -math.inf
+            hi = math.inf
+            miss = False
+            for i in range(3):
+                dl = a[i] * x + b[i] * y + c[i]
+                h = p[3 + i]
+                if abs(dl) < 1e-15:
+                    if oo[i] < -h or oo[i] > h:
+                        miss = True
+                        break
+                else:
+                    t1 = (-h - oo[i]) / dl
+                    t2 = (h - oo[i]) / dl
+                    if t1 > t2:
+                        t1, t2 = t2, t1
+                    lo = max(lo, t1)
+                    hi = min(hi, t2)
+            if miss or lo > hi + 1e-12 * (1.0 + abs(hi)):
+                continue
+            hit = lo if lo > _EPS else (hi if hi > _EPS else math.inf)
+            if hit < out[v, u]:
+                out[v, u] = hit
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def _segment_pixels(kind: int, r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int,
+                    u1: int, v0: int, v1: int, out: F64) -> None:
+    """A capsule or cylinder over a pixel window: a ray that misses the infinite cylinder round the axis
+    misses the primitive (caps and end spheres lie inside it); one entering through the side has that
+    entry as its first hit; the rest (caps, rays along the axis) go to _hit."""
+    bax, bay, baz = p[3] - p[0], p[4] - p[1], p[5] - p[2]
+    oax, oay, oaz = t[0] - p[0], t[1] - p[1], t[2] - p[2]
+    rad = p[6]
+    baba = bax * bax + bay * bay + baz * baz
+    baoa = bax * oax + bay * oay + baz * oaz
+    c = baba * (oax * oax + oay * oay + oaz * oaz) - baoa * baoa - rad * rad * baba
+    for v in range(v0, v1):
+        y = (v - cy) / fy
+        for u in range(u0, u1):
+            x = (u - cx) / fx
+            dx = r[0, 0] * x + r[0, 1] * y + r[0, 2]
+            dy = r[1, 0] * x + r[1, 1] * y + r[1, 2]
+            dz = r[2, 0] * x + r[2, 1] * y + r[2, 2]
+            bard = bax * dx + bay * dy + baz * dz
+            a = baba * (dx * dx + dy * dy + dz * dz) - bard * bard
+            if a > 1e-15:
+                b = baba * (dx * oax + dy * oay + dz * oaz) - baoa * bard
+                h = b * b - a * c
+                if h < 0.0:
+                    continue
+                hit = (-b - math.sqrt(h)) / a
+                if not (hit > _EPS and -1e-12 * baba <= baoa + hit * bard <= baba * (1.0 + 1e-12)):
+                    hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
+            else:
+                hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
+            if hit < out[v, u]:
+                out[v, u] = hit
