@@ -27,7 +27,7 @@ IMU_MASS = 0.05  # kg, MTi
 IMU_SIZE = (0.058, 0.058, 0.033)  # m, MTi housing
 FRICTION = 0.02  # N m, Coulomb friction of each passive joint (encoder bearing)
 DAMPING = 0.005  # N m s/rad
-JOINT_GAP = 0.03  # m
+JOINT_GAP = 0.03  # m of bare shaft and encoder before a tube starts
 
 
 def constant_part(alpha: float, a: float, d: float) -> NDArray[np.float64]:

@@ -69,8 +69,8 @@ class WorldScene:
                         for name, shapes in robot.visuals.items() if name != housed for shape in shapes]
         self._links = sorted({link for link, _ in robot_shapes if link >= 0})
         self._user_bodies = list(user.bodies.values())
-        # Each moving primitive's frame: a robot link (its index in _links, -1 for the chassis = base) or,
-        # after the robot's, a user segment's body.
+        # Each moving primitive's frame, an index into _frames(): 0 the chassis (the base), 1 + i the robot
+        # link _links[i], then the user's segment bodies in order.
         shapes = [shape for _, shape in robot_shapes] + [user.shapes[n] for n in user.bodies]
         self._frame = np.array([self._links.index(k) + 1 if k >= 0 else 0 for k, _ in robot_shapes]
                                + [1 + len(self._links) + i for i in range(len(self._user_bodies))])

@@ -1,4 +1,4 @@
-"""The user: an articulated person of capsules, boxes and spheres, posed kinematically every step.
+"""The user: an articulated person of capsules, boxes and spheres, posed kinematically.
 
 A person is far stronger than the passive linkage, so the body is not simulated: a gait model places
 the pelvis (with its bounce), legs and free arm; two-link inverse kinematics puts the gripping hand on
@@ -150,8 +150,8 @@ class Person:
         self.steps = 0
         self.command = UserCommand()
         self.shapes = segment_shapes(self.dim)
-        # One static body per segment, posed every step: no dynamics to integrate (a simulated 15-link
-        # person doubled the physics step), the chain's joints live in `pose`.
+        # One static body per segment, placed by forward kinematics: no dynamics to integrate (a simulated
+        # 15-link person doubled the physics step); the chain's joint frames live in `pose`.
         self.bodies = {name: _body(client, self.shapes[name]) for name in SEGMENTS}
         self.pose: dict[str, tuple[Vec, Vec]] = {}
         self._trunk()
