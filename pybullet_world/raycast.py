@@ -444,13 +444,17 @@ def _depth(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, kinds: ND
         for v in range(v0, v1):
             y = (v - cy) / fy
             for u in range(u0, u1):
-                x = (u - cx) / fx
-                dx = r[0, 0] * x + r[0, 1] * y + r[0, 2]
-                dy = r[1, 0] * x + r[1, 1] * y + r[1, 2]
-                dz = r[2, 0] * x + r[2, 1] * y + r[2, 2]
+                dx, dy, dz = _pixel_ray(r, (u - cx) / fx, y)
                 hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
                 if hit < out[v, u]:
                     out[v, u] = hit
+
+
+@numba.njit(cache=True, fastmath=_FAST, inline="always")
+def _pixel_ray(r: F64, x: float, y: float) -> tuple[float, float, float]:
+    """The scene direction of the optical ray (x, y, 1)."""
+    return (r[0, 0] * x + r[0, 1] * y + r[0, 2], r[1, 0] * x + r[1, 1] * y + r[1, 2],
+            r[2, 0] * x + r[2, 1] * y + r[2, 2])
 
 
 @numba.njit(cache=True, fastmath=_FAST)
@@ -511,10 +515,7 @@ def _segment_pixels(kind: int, r: F64, t: F64, fx: float, fy: float, cx: float, 
     for v in range(v0, v1):
         y = (v - cy) / fy
         for u in range(u0, u1):
-            x = (u - cx) / fx
-            dx = r[0, 0] * x + r[0, 1] * y + r[0, 2]
-            dy = r[1, 0] * x + r[1, 1] * y + r[1, 2]
-            dz = r[2, 0] * x + r[2, 1] * y + r[2, 2]
+            dx, dy, dz = _pixel_ray(r, (u - cx) / fx, y)
             bard = bax * dx + bay * dy + baz * dz
             a = baba * (dx * dx + dy * dy + dz * dz) - bard * bard
             if a > 1e-15:
