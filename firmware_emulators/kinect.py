@@ -1,0 +1,130 @@
+"""Emulated Kinect v1 depth camera: a stepped state machine from true depth to the frames its driver sends.
+
+The harness hands it truth (the true depth image in metres along the optical axis, rendered by the
+world; 0 or inf = no return) and time; it hands back frame messages (firmware_emulators/kinect_wire.py)
+for the OpenNI2 driver plugin, at 30 fps on the harness clock, once the driver has asked for a mode.
+Kinect-like errors, after Khoshelham & Elberink (2012): depth comes from disparity quantised to 1/8
+pixel (so the depth step grows with distance squared) plus a little disparity noise; no reading below
+0.5 m or beyond 8 m, nor on the far side of depth edges (the projector's shadow and mixed pixels).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.protocols.stream import DecodeStats
+from firmware_emulators.kinect_wire import Mode, ModeDecoder, encode_frame
+from firmware_emulators.serial_device import Emission
+
+# Kinect v1 depth camera: 58.5 x 45.6 deg, as the driver plugin reports (HFOV/VFOV properties).
+HFOV = math.radians(58.5)
+VFOV = math.radians(45.6)
+FPS = 30
+NATIVE = (640, 480)  # the sensor's own resolution; 320x240 is decimated from it, as on the device
+MODES = (Mode(640, 480, FPS), Mode(320, 240, FPS))
+MAX_VALUE_MM = 10000  # DEPTH_1_MM ceiling; 16zT corrupts values at or above it, so never send them
+MIN_RANGE = 0.5
+MAX_RANGE = 8.0
+BASELINE = 0.075  # m, projector to IR camera
+DISPARITY_STEP = 1.0 / 8.0  # px: the sub-pixel resolution of the disparity
+DISPARITY_SIGMA = 0.07  # px
+EDGE_JUMP = 0.04  # relative depth jump to a neighbour above which the far pixel has no reading
+
+
+@dataclass(frozen=True)
+class DepthTruth:
+    """The true depth image (metres along the optical axis; 0 or inf = no return), row-major as the
+    unmirrored sensor sees it, at the native 640x480 or at the current mode's size."""
+
+    depth: NDArray[np.float64]
+
+
+def focal_px(width: int) -> float:
+    """Pinhole focal length in pixels for an image `width` wide."""
+    return (width / 2.0) / math.tan(HFOV / 2.0)
+
+
+def sense(depth: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.uint16]:
+    """What the Kinect reports for a true depth image at its native resolution: millimetres, 0 = none."""
+    z = np.where(np.isfinite(depth) & (depth > 0.0), depth, 0.0)
+    valid = (z >= MIN_RANGE) & (z <= MAX_RANGE)
+    # Depth edges: the farther pixel of any 4-neighbour pair that jumps by more than EDGE_JUMP.
+    far = np.where(z > 0.0, z, 1e3)  # no return counts as very far
+    edge = np.zeros(z.shape, dtype=bool)
+    for axis in (0, 1):
+        a = np.moveaxis(far, axis, 0)
+        jump = np.abs(a[1:] - a[:-1]) > EDGE_JUMP * np.minimum(a[1:], a[:-1])
+        e = np.moveaxis(edge, axis, 0)
+        e[1:] |= jump & (a[1:] > a[:-1])
+        e[:-1] |= jump & (a[:-1] > a[1:])
+    valid &= ~edge
+    fb = focal_px(NATIVE[0]) * BASELINE
+    disparity = fb / np.where(valid, z, 1.0) + rng.normal(0.0, DISPARITY_SIGMA, z.shape)
+    disparity = np.maximum(np.round(disparity / DISPARITY_STEP), 1.0) * DISPARITY_STEP
+    mm = np.round(fb / disparity * 1000.0)
+    return np.where(valid & (mm < MAX_VALUE_MM), mm, 0).astype(np.uint16)
+
+
+class KinectEmulator:
+    """The camera. `step(t, rx)` takes the driver's bytes (mode requests) and returns the frames due in
+    (t_last, t], each stamped with its exposure time; frame n of the stream is exposed at n/30 s."""
+
+    def __init__(self, seed: int = 0) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._decoder = ModeDecoder()
+        self.mode: Mode | None = None  # None until the driver starts a stream
+        self.frame_index = 0
+        self._truth: DepthTruth | None = None
+        self._next_tick: int | None = None  # frame clock tick (1/FPS s) of the next frame
+
+    @property
+    def rx_stats(self) -> DecodeStats:
+        """What arrived from the driver: mode messages, garbage dropped, unsupported modes."""
+        return self._decoder.stats
+
+    def set_truth(self, truth: DepthTruth) -> None:
+        self._truth = truth
+
+    def next_event(self) -> float | None:
+        return None if self._next_tick is None else self._next_tick / FPS
+
+    def step(self, t: float, rx: bytes = b"") -> list[Emission]:
+        for mode in self._decoder.feed(rx):
+            if mode not in MODES:
+                self._decoder.stats.count("unsupported_mode")
+                continue
+            self.mode = mode
+            if self._next_tick is None:
+                self._next_tick = math.floor(t * FPS) + 1
+        out = []
+        while self._next_tick is not None and self._next_tick / FPS <= t:
+            tick = self._next_tick
+            self._next_tick += 1
+            frame = self._frame(tick)
+            if frame is not None:
+                out.append(Emission(tick / FPS, frame))
+        return out
+
+    def _frame(self, tick: int) -> bytes | None:
+        if self._truth is None or self.mode is None:
+            return None
+        depth_mm = self.render(self._truth)
+        self.frame_index += 1
+        return encode_frame(self.frame_index, round(tick * 1_000_000 / FPS), depth_mm)
+
+    def render(self, truth: DepthTruth) -> NDArray[np.uint16]:
+        """The sensed image at the current mode's size (native truth is decimated as the device does)."""
+        assert self.mode is not None
+        size = (self.mode.height, self.mode.width)
+        depth = truth.depth
+        if depth.shape == (NATIVE[1], NATIVE[0]) and size != depth.shape:
+            step = NATIVE[0] // self.mode.width
+            return sense(depth, self._rng)[::step, ::step].copy()
+        if depth.shape != size:
+            raise ValueError(f"truth is {depth.shape[1]}x{depth.shape[0]}; the mode is "
+                             f"{self.mode.width}x{self.mode.height} (or give the native 640x480)")
+        return sense(depth, self._rng)

@@ -1,0 +1,73 @@
+"""Runs the emulated Kinect for OpenNI2 programs: the emulator on a Unix socket, paced by the wall clock,
+the truth rendered at the sensor's native
+resolution. Used by `lead-hil emulate kinect` and the tests."""
+
+from __future__ import annotations
+
+import select
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from firmware_emulators.kinect import DepthTruth, KinectEmulator
+from firmware_emulators.kinect_wire import decode_frame
+from hil.unix_socket import UnixSocketServer
+
+Truth = Callable[[float], DepthTruth]  # harness time (s) -> the scene's depth at native 640x480
+
+
+class KinectFeed:
+    """A background thread stepping `emulator` on a socket at `path`. `sent` keeps the last `keep` frame
+    messages by frame index, so a test can match what an OpenNI2 program received."""
+
+    def __init__(self, emulator: KinectEmulator, path: str | Path, truth: Truth, *, keep: int = 0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.emulator = emulator
+        self.server = UnixSocketServer(path)
+        self._truth = truth
+        self._keep = keep
+        self._clock = clock
+        self.sent: dict[int, bytes] = {}
+        self.error: BaseException | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="kinect-feed", daemon=True)
+
+    def start(self) -> KinectFeed:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        try:
+            t0 = self._clock()
+            while not self._stop.is_set():
+                due = self.emulator.next_event()
+                now = self._clock() - t0
+                wait = 0.005 if due is None else min(0.005, max(0.0, due - now))
+                ready, _, _ = select.select([self.server.fileno()], [], [], wait)
+                rx = self.server.read() if ready else b""
+                now = self._clock() - t0
+                due = self.emulator.next_event()
+                if due is not None and due <= now:  # render only for a frame that is due
+                    self.emulator.set_truth(self._truth(now))
+                for emission in self.emulator.step(now, rx):
+                    if self._keep:  # kept before it is sent, so a reader never sees a frame not yet kept
+                        self.sent[decode_frame(emission.data).index] = emission.data
+                        while len(self.sent) > self._keep:
+                            del self.sent[min(self.sent)]
+                    self.server.write(emission.data)
+        except BaseException as exc:  # reported to whoever joins, not lost in a thread
+            self.error = exc
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.server.close()
+        if self.error is not None:
+            raise RuntimeError("the Kinect feed failed") from self.error
+
+    def __enter__(self) -> KinectFeed:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,97 @@
+"""A byte transport on a Unix stream socket: the harness listens, one host (a driver plugin) connects.
+
+Like hil.pty.PtyPort for serial devices: the emulator reads what the host sent and writes its output;
+a host that reconnects replaces the previous one, and output with no host attached is counted as lost.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import struct
+from pathlib import Path
+
+
+class UnixSocketServer:
+    def __init__(self, path: str | Path, *, send_timeout: float = 1.0) -> None:
+        self.path = Path(path)
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()
+        self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._listener.bind(str(self.path))
+        self._listener.listen(1)
+        self._listener.setblocking(False)
+        self._client: socket.socket | None = None
+        self._send_timeout = send_timeout
+        self.tx_dropped = 0  # bytes written while no host was connected, or that a host did not take
+        self.connections = 0
+
+    @property
+    def connected(self) -> bool:
+        return self._client is not None
+
+    def fileno(self) -> int:
+        """What to select() on for readability: the host once connected, else the listener."""
+        return self._client.fileno() if self._client is not None else self._listener.fileno()
+
+    def _accept(self) -> None:
+        try:
+            client, _ = self._listener.accept()
+        except BlockingIOError:
+            return
+        if self._client is not None:
+            self._client.close()
+        # Blocking at the Python level (recv uses MSG_DONTWAIT), bounded by the kernel's send timeout so a
+        # host that stops reading cannot stall the harness.
+        client.setblocking(True)
+        sec = int(self._send_timeout)
+        client.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO,
+                          struct.pack("ll", sec, int((self._send_timeout - sec) * 1e6)))
+        self._client = client
+        self.connections += 1
+
+    def read(self, limit: int = 65536) -> bytes:
+        """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
+        self._accept()
+        if self._client is None:
+            return b""
+        try:
+            data = self._client.recv(limit, socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            return b""
+        except OSError:
+            data = b""
+        if not data:  # the host went away
+            self._client.close()
+            self._client = None
+        return data
+
+    def write(self, data: bytes) -> int:
+        """Send all of `data` to the host (a frame is all or nothing); without a host it is lost."""
+        self._accept()
+        if self._client is None:
+            self.tx_dropped += len(data)
+            return 0
+        try:
+            self._client.sendall(data)
+        except OSError:
+            self.tx_dropped += len(data)
+            self._client.close()
+            self._client = None
+            return 0
+        return len(data)
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        self._listener.close()
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.path)
+
+    def __enter__(self) -> UnixSocketServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

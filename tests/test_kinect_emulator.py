@@ -1,0 +1,113 @@
+"""The emulated Kinect without the library: its socket messages and its sensing model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from firmware_emulators.kinect import (
+    MAX_VALUE_MM,
+    MIN_RANGE,
+    DepthTruth,
+    KinectEmulator,
+    focal_px,
+    sense,
+)
+from firmware_emulators.kinect_wire import Mode, ModeDecoder, decode_frame, encode_frame, encode_mode
+
+# Golden vectors, written out by hand from the layout in emu_kinect.cpp (little-endian).
+MODE_320 = b"EMUM" + bytes.fromhex("40010000 f0000000 1e000000")
+FRAME_2x1 = b"EMUF" + bytes.fromhex("02000000 01000000 07000000 40420f0000000000 e803 0000")
+
+
+def test_golden_messages() -> None:
+    assert encode_mode(Mode(320, 240, 30)) == MODE_320
+    assert encode_frame(7, 1_000_000, np.array([[1000, 0]], dtype=np.uint16)) == FRAME_2x1
+    frame = decode_frame(FRAME_2x1)
+    assert (frame.index, frame.timestamp_us, frame.depth_mm.tolist()) == (7, 1_000_000, [[1000, 0]])
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 2**64 - 1),
+       arrays(np.uint16, st.tuples(st.integers(1, 24), st.integers(1, 24))))
+def test_frame_round_trip(index: int, ts: int, depth: np.ndarray) -> None:
+    frame = decode_frame(encode_frame(index, ts, depth))
+    assert (frame.index, frame.timestamp_us) == (index, ts)
+    assert np.array_equal(frame.depth_mm, depth)
+
+
+@given(st.binary(max_size=64), st.binary(max_size=64), st.integers(1, 15))
+def test_mode_decoder_resynchronises_after_garbage(before: bytes, after: bytes, chunk: int) -> None:
+    stream = before.replace(b"EMUM", b"") + MODE_320 + after.replace(b"EMUM", b"")
+    dec = ModeDecoder()
+    got = []
+    for i in range(0, len(stream), chunk):
+        got += dec.feed(stream[i:i + chunk])
+    assert Mode(320, 240, 30) in got
+    assert dec.stats.dropped_bytes >= len(before.replace(b"EMUM", b""))
+
+
+def test_a_bad_mode_is_counted_not_raised() -> None:
+    dec = ModeDecoder()
+    assert dec.feed(encode_mode(Mode(0, 240, 30)) + MODE_320) == [Mode(320, 240, 30)]
+    assert dec.stats.malformed == 1
+
+
+def test_oversized_frames_are_refused() -> None:
+    with pytest.raises(ValueError, match="outside the driver"):
+        encode_frame(1, 0, np.zeros((481, 640), dtype=np.uint16))
+
+
+@given(arrays(np.float64, (12, 16), elements=st.floats(0.0, 12.0) | st.just(np.inf)), st.integers(0, 9))
+def test_sensed_depth_is_a_valid_depth_1_mm_image(depth: np.ndarray, seed: int) -> None:
+    mm = sense(depth, np.random.default_rng(seed))
+    assert mm.dtype == np.uint16 and mm.shape == depth.shape
+    assert (mm < MAX_VALUE_MM).all()  # 16zT corrupts values at or above MAX_VALUE
+    near = (depth < MIN_RANGE) | ~np.isfinite(depth)
+    assert (mm[near] == 0).all()
+
+
+@pytest.mark.parametrize("z", [0.6, 1.0, 2.0, 4.0])
+def test_depth_error_grows_with_distance_squared(z: float) -> None:
+    mm = sense(np.full((60, 80), z), np.random.default_rng(0)).astype(float)
+    step_at_z = z * z / (focal_px(640) * 0.075) / 8.0 * 1000.0  # mm per 1/8 pixel of disparity
+    assert np.abs(mm.mean() - z * 1000.0) < 0.5 * step_at_z + 1.0
+    assert 0.1 * step_at_z < mm.std() < 1.5 * step_at_z + 1.0
+    assert len(np.unique(mm)) <= 12  # quantised
+
+
+def test_the_far_side_of_a_depth_edge_has_no_reading() -> None:
+    depth = np.full((20, 20), 2.0)
+    depth[:, :10] = 1.0  # a near surface on the left
+    mm = sense(depth, np.random.default_rng(0))
+    assert (mm[:, 10] == 0).all() and (mm[:, 9] > 0).all() and (mm[:, 12:] > 0).all()
+
+
+def test_frames_come_at_30_fps_on_the_harness_clock_once_a_mode_is_asked() -> None:
+    emu = KinectEmulator()
+    emu.set_truth(DepthTruth(np.full((480, 640), 1.5)))
+    assert emu.step(1.0) == [] and emu.next_event() is None  # no stream, no frames
+    assert emu.step(1.01, encode_mode(Mode(320, 240, 30))) == []
+    out = emu.step(1.2)
+    frames = [decode_frame(e.data) for e in out]
+    assert [f.index for f in frames] == [1, 2, 3, 4, 5, 6]
+    assert [f.timestamp_us for f in frames] == [round(k * 1e6 / 30) for k in range(31, 37)]
+    assert [e.t for e in out] == [k / 30 for k in range(31, 37)]
+    assert all(f.depth_mm.shape == (240, 320) for f in frames)
+    assert emu.next_event() == pytest.approx(37 / 30)
+
+
+def test_unsupported_modes_are_counted_and_ignored() -> None:
+    emu = KinectEmulator()
+    emu.step(0.0, encode_mode(Mode(80, 60, 30)))
+    assert emu.mode is None and emu.rx_stats.other == {"unsupported_mode": 1}
+
+
+def test_truth_of_the_wrong_size_is_a_clear_error() -> None:
+    emu = KinectEmulator()
+    emu.set_truth(DepthTruth(np.ones((100, 100))))
+    emu.step(0.0, encode_mode(Mode(320, 240, 30)))
+    with pytest.raises(ValueError, match="truth is 100x100; the mode is 320x240"):
+        emu.step(0.1)
