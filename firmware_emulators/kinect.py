@@ -5,7 +5,8 @@ world; 0 or inf = no return) and time; it hands back frame messages (firmware_em
 for the OpenNI2 driver plugin, at 30 fps on the harness clock, once the driver has asked for a mode.
 Kinect-like errors, after Khoshelham & Elberink (2012): depth comes from disparity quantised to 1/8
 pixel (so the depth step grows with distance squared) plus a little disparity noise; no reading below
-0.5 m or beyond 8 m, nor on the far side of depth edges (the projector's shadow and mixed pixels).
+0.5 m or beyond 8 m, nor on the far side of depth edges (the projector's shadow and mixed pixels), nor
+in the band at the image's right edge.
 """
 
 from __future__ import annotations
@@ -33,6 +34,10 @@ BASELINE = 0.075  # m, projector to IR camera
 DISPARITY_STEP = 1.0 / 8.0  # px: the sub-pixel resolution of the disparity
 DISPARITY_SIGMA = 0.07  # px
 EDGE_JUMP = 0.04  # relative depth jump to a neighbour above which the far pixel has no reading
+# The Kinect's depth image has a band of columns at its right edge with no reading (8 of 640). It also
+# keeps the library's 16zT encoder exact: that codec garbles a frame's last pixels when a run of equal
+# values ends in one that differs (see core/protocols/oni.py).
+RIGHT_BAND = 8 / 640
 
 
 @dataclass(frozen=True)
@@ -50,23 +55,26 @@ def focal_px(width: int) -> float:
 
 def sense(depth: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.uint16]:
     """What the Kinect reports for a true depth image at its native resolution: millimetres, 0 = none."""
-    z = np.where(np.isfinite(depth) & (depth > 0.0), depth, 0.0)
+    z = depth.astype(np.float32)
+    z[~np.isfinite(z) | (z <= 0.0)] = 1e3  # no return: as if very far
     valid = (z >= MIN_RANGE) & (z <= MAX_RANGE)
     # Depth edges: the farther pixel of any 4-neighbour pair that jumps by more than EDGE_JUMP.
-    far = np.where(z > 0.0, z, 1e3)  # no return counts as very far
-    edge = np.zeros(z.shape, dtype=bool)
     for axis in (0, 1):
-        a = np.moveaxis(far, axis, 0)
-        jump = np.abs(a[1:] - a[:-1]) > EDGE_JUMP * np.minimum(a[1:], a[:-1])
-        e = np.moveaxis(edge, axis, 0)
-        e[1:] |= jump & (a[1:] > a[:-1])
-        e[:-1] |= jump & (a[:-1] > a[1:])
-    valid &= ~edge
-    fb = focal_px(NATIVE[0]) * BASELINE
-    disparity = fb / np.where(valid, z, 1.0) + rng.normal(0.0, DISPARITY_SIGMA, z.shape)
-    disparity = np.maximum(np.round(disparity / DISPARITY_STEP), 1.0) * DISPARITY_STEP
-    mm = np.round(fb / disparity * 1000.0)
-    return np.where(valid & (mm < MAX_VALUE_MM), mm, 0).astype(np.uint16)
+        a = np.moveaxis(z, axis, 0)
+        v = np.moveaxis(valid, axis, 0)
+        jump = np.abs(a[1:] - a[:-1]) > np.float32(EDGE_JUMP) * np.minimum(a[1:], a[:-1])
+        farther = a[1:] > a[:-1]
+        v[1:] &= ~(jump & farther)
+        v[:-1] &= ~(jump & ~farther)
+    valid[:, z.shape[1] - round(RIGHT_BAND * z.shape[1]):] = False
+    z[~valid] = 1e3
+    fb = np.float32(focal_px(NATIVE[0]) * BASELINE)
+    noise = rng.standard_normal(z.shape, dtype=np.float32)
+    disparity = fb / z + np.float32(DISPARITY_SIGMA) * noise
+    steps = np.maximum(np.rint(disparity * np.float32(1.0 / DISPARITY_STEP)), np.float32(1.0))
+    mm = np.rint((fb * np.float32(1000.0 / DISPARITY_STEP)) / steps)
+    valid &= mm < MAX_VALUE_MM
+    return np.where(valid, mm, np.float32(0.0)).astype(np.uint16)
 
 
 class KinectEmulator:

@@ -71,11 +71,17 @@ def test_sensed_depth_is_a_valid_depth_1_mm_image(depth: np.ndarray, seed: int) 
 
 @pytest.mark.parametrize("z", [0.6, 1.0, 2.0, 4.0])
 def test_depth_error_grows_with_distance_squared(z: float) -> None:
-    mm = sense(np.full((60, 80), z), np.random.default_rng(0)).astype(float)
+    mm = sense(np.full((60, 80), z), np.random.default_rng(0)).astype(float)[:, :-1]  # less the right band
+    assert (mm > 0).all()
     step_at_z = z * z / (focal_px(640) * 0.075) / 8.0 * 1000.0  # mm per 1/8 pixel of disparity
     assert np.abs(mm.mean() - z * 1000.0) < 0.5 * step_at_z + 1.0
     assert 0.1 * step_at_z < mm.std() < 1.5 * step_at_z + 1.0
     assert len(np.unique(mm)) <= 12  # quantised
+
+
+def test_the_right_edge_band_has_no_reading() -> None:
+    mm = sense(np.full((480, 640), 1.0), np.random.default_rng(0))
+    assert (mm[:, -8:] == 0).all() and (mm[:, :-8] > 0).all()
 
 
 def test_the_far_side_of_a_depth_edge_has_no_reading() -> None:

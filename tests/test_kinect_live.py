@@ -15,12 +15,12 @@ from conftest import ROOT, project_env
 
 from core.drivers.kinect import KinectConfig, KinectDriver, KinectError
 from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator
-from firmware_emulators.kinect_wire import decode_frame
+from firmware_emulators.kinect_wire import Mode, decode_frame
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
 
 
-def ramp_scene(t: float) -> DepthTruth:
+def ramp_scene(t: float, mode: Mode) -> DepthTruth:
     """A tilted plane at 1-3 m that moves with time, so every frame differs."""
     y, x = np.mgrid[0:480, 0:640]
     return DepthTruth(1.0 + x / 640.0 + y / 960.0 + 0.2 * np.sin(3.0 * t))

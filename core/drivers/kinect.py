@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.config import Section
+from core.protocols import oni
 
 DEFAULT_OPENNI2 = "/usr/lib/x86_64-linux-gnu"  # Debian's libopenni2-0
 PIXEL_FORMAT_DEPTH_1_MM = 100
@@ -172,6 +174,10 @@ class KinectDriver:
         self.last_index = out.index
         return out
 
+    def record(self, path: str | Path) -> Recording:
+        """Start recording this stream with OpenNI2's own Recorder (ONI, depth in 16zT)."""
+        return Recording(self._openni2, self._stream, Path(path))
+
     def close(self) -> None:
         self._stream.stop()
         self._stream.close()
@@ -182,3 +188,40 @@ class KinectDriver:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class Recording:
+    """An ONI file being written by the library's Recorder; `stop()` finishes it."""
+
+    def __init__(self, openni2: Any, stream: Any, path: Path) -> None:
+        self.path = path
+        try:
+            self._recorder = openni2.Recorder(str(path).encode())
+            self._recorder.attach(stream)
+            self._recorder.start()
+        except Exception as exc:
+            raise KinectError(f"cannot record to {path}: {exc}") from exc
+
+    def stop(self, frames: int | None = None, timeout: float = 2.0) -> None:
+        """Stop and close the file (the library writes the seek table then), and cut off the zero padding
+        the Linux library leaves after the End record (its truncate doubles every file's length).
+
+        The Recorder writes from its own thread and drops what is still queued when stopped: given the
+        number of `frames` the stream delivered, wait (up to `timeout` s) until they are all in the file.
+        """
+        deadline = time.monotonic() + timeout  # wall clock only to bound the wait for the library
+        while frames is not None and time.monotonic() < deadline:
+            written = sum(r.type == oni.NEW_DATA for r in oni.records(self.path.read_bytes(), partial=True))
+            if written >= frames:
+                break
+            time.sleep(0.005)
+        self._recorder.stop()
+        self._recorder.close()
+        data = self.path.read_bytes()
+        end = oni.end_offset(data)
+        if end < len(data):
+            with self.path.open("r+b") as fh:
+                fh.truncate(end)
+        written = sum(r.type == oni.NEW_DATA for r in oni.records(data))
+        if frames is not None and written != frames:
+            raise KinectError(f"{self.path}: the Recorder wrote {written} of {frames} frames")
