@@ -165,7 +165,8 @@ class Frame:
 class Sequence:
     name: str
     poses: list[Pose]
-    occluder: tuple[F64, F64] | None = None  # centre, half extents of a box between user and camera
+    # things between the user and the camera: (Scene.add_<kind>, arguments)
+    obstacles: tuple[tuple[str, tuple[object, ...]], ...] = ()
 
 
 def sequences(floor_z: float, fps: float = 30.0, seconds: float = 2.0) -> list[Sequence]:
@@ -194,8 +195,8 @@ def sequences(floor_z: float, fps: float = 30.0, seconds: float = 2.0) -> list[S
         Sequence("walking", [walk(t) for t in ts]),
         Sequence("turning", [turn(t) for t in ts]),
         Sequence("holding the lead", [lead(t) for t in ts]),
-        Sequence("partly occluded", [aside(t) for t in ts],
-                 occluder=(np.array([-0.9, -0.45, -0.35]), np.array([0.15, 0.15, 0.7]))),
+        Sequence("partly occluded", [aside(t) for t in ts],  # passing behind a pole
+                 obstacles=(("cylinder", ([-0.8, 0.0, floor_z], [-0.8, 0.0, floor_z + 2.0], 0.05)),)),
     ]
 
 
@@ -211,8 +212,8 @@ def render(seq: Sequence, rotation: F64, translation: F64, k: Intrinsics,
     scene = Scene()
     floor_z = seq.poses[0].floor_z
     room(scene, floor_z)
-    if seq.occluder is not None:
-        scene.add_box(seq.occluder[0], seq.occluder[1])
+    for kind, args in seq.obstacles:
+        getattr(scene, f"add_{kind}")(*args)
     body = Body.add_to(scene, seq.poses[0])
     for i, pose in enumerate(seq.poses):
         body.set_pose(pose)

@@ -131,3 +131,22 @@ def test_any_openni2_program_finds_the_device_with_open_any(feed: KinectFeed) ->
     assert out[1] == "b'emu://kinect' 0x45e 0x2ae"
     w, h, index = (int(v) for v in out[2].split())
     assert (w, h) == (640, 480) and index in feed.sent
+
+
+def test_the_source_comes_from_configuration(tmp_path: Path) -> None:
+    from core.config import ConfigError, Section
+
+    good = tmp_path / "core.toml"
+    good.write_text('[kinect]\nsource = "emu://kinect"\nmode = "640x480"\n')
+    config = KinectConfig.from_section(Section.load(good).table("kinect"))
+    assert (config.source, config.width, config.height, config.is_file) == ("emu://kinect", 640, 480, False)
+    assert config.openni2 == "/usr/lib/x86_64-linux-gnu"
+    assert KinectConfig("rec/robot.oni", "x", 320, 240).is_file
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[kinect]\nsource = "emu://kinect"\nmode = "80x60"\n')
+    with pytest.raises(ConfigError, match=r"bad.toml: kinect.mode"):
+        KinectConfig.from_section(Section.load(bad).table("kinect"))
+    typo = tmp_path / "typo.toml"
+    typo.write_text('[kinect]\nsource = "emu://kinect"\nmirror = true\n')
+    with pytest.raises(ConfigError, match=r"typo.toml: kinect.mirror"):
+        KinectConfig.from_section(Section.load(typo).table("kinect"))
