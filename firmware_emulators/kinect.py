@@ -117,6 +117,17 @@ class KinectEmulator:
                 out.append(Emission(tick / FPS, frame))
         return out
 
+    def skip(self, t: float) -> int:
+        """Let the frames due up to `t` pass unsent (a harness that cannot render in time); they still
+        take their frame indices, so the host sees the gap. Returns how many were skipped."""
+        if self._next_tick is None:
+            return 0
+        last = math.floor(t * FPS)
+        skipped = max(0, last - self._next_tick + 1)
+        self._next_tick += skipped
+        self.frame_index += skipped
+        return skipped
+
     def _frame(self, tick: int) -> bytes | None:
         if self._truth is None or self.mode is None:
             return None

@@ -10,7 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from core.drivers.kinect import KinectDriver, KinectError
-from firmware_emulators.kinect import DepthTruth, KinectEmulator
+from firmware_emulators.kinect import FPS, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode, decode_frame
 from hil.unix_socket import UnixSocketServer
 
@@ -35,6 +35,7 @@ class KinectFeed:
         # a recording gets exactly the frames asked for.
         self.budget: int | None = None
         self.error: BaseException | None = None
+        self.skipped = 0  # frames not rendered in time
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="kinect-feed", daemon=True)
 
@@ -54,9 +55,10 @@ class KinectFeed:
                 now = self._clock() - t0
                 due = self.emulator.next_event()
                 if due is not None and due <= now and self.emulator.mode is not None:
-                    # One frame per pass: when rendering is slower than 30 fps, frames come late rather
-                    # than in bursts that would make the next pass later still.
-                    now = due
+                    # One frame per pass, and frames more than one period late are skipped: when
+                    # rendering is slower than 30 fps, frames are dropped, not queued.
+                    self.skipped += self.emulator.skip(now - 1.0 / FPS)
+                    now = self.emulator.next_event() or now
                     self.emulator.set_truth(self._truth(now, self.emulator.mode))
                 for emission in self.emulator.step(now, rx):
                     if self.budget is not None:

@@ -105,6 +105,15 @@ def test_frames_come_at_30_fps_on_the_harness_clock_once_a_mode_is_asked() -> No
     assert emu.next_event() == pytest.approx(37 / 30)
 
 
+def test_skipped_frames_keep_their_indices() -> None:
+    emu = KinectEmulator()
+    emu.set_truth(DepthTruth(np.full((240, 320), 1.5)))
+    emu.step(0.0, encode_mode(Mode(320, 240, 30)))
+    assert emu.skip(0.2) == 6  # ticks 1..6 pass unsent
+    frames = [decode_frame(e.data) for e in emu.step(0.25)]
+    assert [(f.index, f.timestamp_us) for f in frames] == [(7, 233333)]
+
+
 def test_unsupported_modes_are_counted_and_ignored() -> None:
     emu = KinectEmulator()
     emu.step(0.0, encode_mode(Mode(80, 60, 30)))
