@@ -1,0 +1,62 @@
+"""The emulated Kinect: the sensing model's cost per frame, and what the core receives through the real
+libOpenNI2 in 3 s of wall-clock streaming (frames per second, frames missed and why). The machine is
+shared: quote medians, and expect noise."""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from core.drivers.kinect import KinectConfig, KinectDriver
+from firmware_emulators.kinect import DepthTruth, KinectEmulator, sense
+from firmware_emulators.kinect_wire import Mode
+from hil.kinect_feed import KinectFeed
+from hil.openni2_folder import SOCKET_ENV, openni2_folder
+
+
+def median_ms(fn, n: int = 20) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1e3
+
+
+def ramp(t: float, mode: Mode) -> DepthTruth:
+    y, x = np.mgrid[0:mode.height, 0:mode.width]
+    return DepthTruth(1.0 + x / mode.width + y / (2 * mode.height) + 0.1 * np.sin(t))
+
+
+def stream(width: int, height: int, seconds: float = 3.0) -> str:
+    sock = Path(tempfile.mkdtemp(prefix="lead-hil-")) / "kinect.sock"
+    os.environ[SOCKET_ENV] = str(sock)
+    with KinectFeed(KinectEmulator(), sock, ramp) as feed, \
+            KinectDriver.open(KinectConfig("emu://kinect", str(openni2_folder()), width, height)) as driver:
+        count, first, t_end = 0, None, time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            frame = driver.read(timeout=1.0)
+            if frame is not None:
+                first = first or frame.index
+                count += 1
+        span = (driver.last_index or 0) - (first or 0) + 1
+    return (f"{width}x{height}: the core read {count / seconds:.1f} frames/s; {span - count} of {span} frame "
+            f"indices missing, {feed.skipped} of them not rendered in time by the emulator")
+
+
+def main() -> None:
+    rng = np.random.default_rng(0)
+    for w, h in ((320, 240), (640, 480)):
+        depth = ramp(0.0, Mode(w, h, 30)).depth
+        print(f"sense() {w}x{h}: {median_ms(lambda d=depth: sense(d, rng)):.2f} ms per frame (median)")
+    for w, h in ((320, 240), (640, 480)):
+        print(stream(w, h))
+
+
+if __name__ == "__main__":
+    main()
