@@ -5,9 +5,9 @@ its own. Per frame: back-project every pixel into the base frame through the Kin
 description), keep the points behind the robot above the floor, take the nearest person-sized cluster
 (by range, then laterally), then read the joints off its shape:
 - shoulder height: where the body, seen from the top down, first gets wider than a head;
-- shoulder axis: the principal direction of the shoulder band's top view (so turns of the user are
-  followed); the joints sit SHOULDER_INSET inside its ends and SHOULDER_DEPTH behind its front surface;
-- torso: the chest band's centre, TORSO_DEPTH behind its front, SPINE_DROP below the shoulder line;
+- shoulder axis: the chest's front line in the top view (so turns of the user are followed); the
+  joints sit SHOULDER_INSET inside the shoulder band's ends along it and TORSO_DEPTH behind that front;
+- torso: midway between the shoulders, SPINE_DROP below them;
 - head: the centre of what is above the shoulders, unless the head leaves the picture.
 The body constants are an adult's (they match pybullet_world/person.py's model); calibrate them per
 user on the robot. Left and right are the user's own, assuming they face the robot (turns up to about
@@ -42,7 +42,6 @@ SHOULDER_WIDTH = 0.36  # m between the shoulder joints: places the far shoulder 
 TURNED = math.radians(12.0)  # beyond this the far shoulder's end is hidden behind the body
 SHOULDER_INSET = 0.045  # m: the shoulder joint inside the shoulder's outer surface (deltoid)
 SHOULDER_DROP = 0.06  # m: and below its top
-SHOULDER_DEPTH = 0.06  # m: and behind its front surface
 TORSO_DEPTH = 0.11  # m: half the chest's depth
 SPINE_DROP = 0.215  # m: the torso joint (mid-spine) below the shoulder line
 HEAD_RADIUS = 0.11  # m
@@ -166,30 +165,8 @@ class UpperBodyTracker:
 
     def _joints(self, ts: int, x: F32, y: F32, up: F32, cols: NDArray[np.int64], head_cut: bool,
                 full: tuple[int, int]) -> UpperBody:
-        # Shoulder tops: scanning down in 2 cm slices, the first slice wider than a head.
         top = float(up.max())
-        upper = up > top - 0.6  # the shoulders are within 0.6 m of the top
-        sl = ((top - up[upper]) / 0.02).astype(np.int64)
-        n = int(sl.max()) + 1
-        extent = np.zeros(n, dtype=np.float32)  # squared diagonal of each slice's top view
-        for coord in (x[upper], y[upper]):
-            lo = np.full(n, np.inf, dtype=np.float32)
-            hi = np.full(n, -np.inf, dtype=np.float32)
-            np.minimum.at(lo, sl, coord)
-            np.maximum.at(hi, sl, coord)
-            extent += (hi - lo) ** 2
-        # the diagonal, not the lateral extent, so that a turned user's shoulders count as wide
-        wide = np.flatnonzero((np.bincount(sl, minlength=n) >= 5) & (extent > HEAD_WIDTH**2))
-        shoulder_top = None
-        if wide.size:
-            # Refined within the slice above: the highest point away from the neck's axis.
-            k = int(wide[0])
-            ux, uy, uu, usl = x[upper], y[upper], up[upper], sl
-            neck = usl < k
-            hx = float(np.median(ux[neck])) if neck.any() else float(np.median(ux))
-            hy = float(np.median(uy[neck])) if neck.any() else float(np.median(uy))
-            near = (usl >= k - 1) & (usl <= k) & ((ux - hx) ** 2 + (uy - hy) ** 2 > NECK_RADIUS**2)
-            shoulder_top = float(uu[near].max()) if near.any() else top - 0.02 * k
+        shoulder_top = _shoulder_top(x, y, up, top)
         if shoulder_top is None:
             at_side = _at_side(cols, full[0])
             return _lost(ts, "the user's shoulders leave the field of view" if at_side else
@@ -205,9 +182,7 @@ class UpperBodyTracker:
             return _lost(ts, "the chest is hidden")
         a0, slope = fit
         ax = np.array([slope, 1.0]) / math.hypot(slope, 1.0)  # shoulder axis, to the robot's left
-        normal = np.array([-ax[1], ax[0]])  # horizontal, away from the robot
-        if normal[0] > 0:
-            normal = -normal
+        normal = np.array([-ax[1], ax[0]])  # horizontal, away from the robot (its x is negative)
 
         # Shoulder ends along that axis, in the band just under the shoulder tops.
         band = (up > shoulder_top - 0.12) & (up <= shoulder_top)
@@ -252,6 +227,32 @@ class UpperBodyTracker:
             p = origin + float(np.median(hs)) * ax + (float(np.percentile(hn, 5)) + HEAD_RADIUS) * normal
             head = np.array([p[0], p[1], top - HEAD_RADIUS + self.floor_z])
         return UpperBody(ts, True, "", confidence, left, right, torso, head, rng)
+
+
+def _shoulder_top(x: F32, y: F32, up: F32, top: float) -> float | None:
+    """Height of the shoulders' top: scanning down from `top` in 2 cm slices, the first slice wider than a
+    head, refined to its highest point away from the neck's axis. None if no slice is that wide."""
+    upper = up > top - 0.6  # the shoulders are within 0.6 m of the top
+    ux, uy, uu = x[upper], y[upper], up[upper]
+    sl = ((top - uu) / 0.02).astype(np.int64)
+    n = int(sl.max()) + 1
+    extent = np.zeros(n, dtype=np.float32)  # squared diagonal of each slice's top view
+    for coord in (ux, uy):
+        lo = np.full(n, np.inf, dtype=np.float32)
+        hi = np.full(n, -np.inf, dtype=np.float32)
+        np.minimum.at(lo, sl, coord)
+        np.maximum.at(hi, sl, coord)
+        extent += (hi - lo) ** 2
+    # the diagonal, not the lateral extent, so that a turned user's shoulders count as wide
+    wide = np.flatnonzero((np.bincount(sl, minlength=n) >= 5) & (extent > HEAD_WIDTH**2))
+    if not wide.size:
+        return None
+    k = int(wide[0])
+    neck = sl < k
+    hx = float(np.median(ux[neck] if neck.any() else ux))
+    hy = float(np.median(uy[neck] if neck.any() else uy))
+    near = (sl >= k - 1) & (sl <= k) & ((ux - hx) ** 2 + (uy - hy) ** 2 > NECK_RADIUS**2)
+    return float(uu[near].max()) if near.any() else top - 0.02 * k
 
 
 def _at_side(cols: NDArray[np.int64], width: int) -> bool:
