@@ -3,7 +3,7 @@ emulator's frames byte for byte (matched by frameIndex, since the live path keep
 
 from __future__ import annotations
 
-import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, project_env
+from conftest import ROOT, lead_hil, project_env
 
 from core.drivers.kinect import KinectConfig, KinectDriver, KinectError
 from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator
@@ -110,27 +110,40 @@ def test_without_the_emulator_the_stream_does_not_start(tmp_path: Path,
         KinectDriver.open(config)
 
 
-def test_any_openni2_program_finds_the_device_with_open_any(feed: KinectFeed) -> None:
-    """A separate plain OpenNI2 program (the binding alone, no project code) enumerates and reads it."""
-    program = textwrap.dedent(f"""
-        from openni import openni2
-        openni2.initialize({str(openni2_folder())!r})
-        print(openni2.Device.enumerate_uris())
-        dev = openni2.Device.open_any()
-        info = dev.get_device_info()
-        print(info.uri, hex(info.usbVendorId), hex(info.usbProductId))
-        s = dev.create_depth_stream()
-        s.start()
-        f = s.read_frame()
-        print(f.width, f.height, f.frameIndex)
-    """)
-    env = project_env(**{SOCKET_ENV: os.environ[SOCKET_ENV]})
-    out = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=30,
-                         env=env, cwd=ROOT).stdout.splitlines()
-    assert out[0] == "[b'emu://kinect']"
-    assert out[1] == "b'emu://kinect' 0x45e 0x2ae"
-    w, h, index = (int(v) for v in out[2].split())
-    assert (w, h) == (640, 480) and index in feed.sent
+def test_any_openni2_program_sees_the_command_lines_emulator(tmp_path: Path) -> None:
+    """`lead-hil emulate kinect` in one process, a plain OpenNI2 program (the binding alone, no project
+    code) in another: it enumerates the device, opens it with open_any and reads the user's depth."""
+    sock = tmp_path / "kinect.sock"
+    emulator = subprocess.Popen(lead_hil("emulate", "kinect", "--socket", str(sock)), env=project_env(),
+                                cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert emulator.stdout is not None
+        banner = emulator.stdout.readline()
+        assert f"{SOCKET_ENV}={sock}" in banner
+        program = textwrap.dedent(f"""
+            import numpy as np
+            from openni import openni2
+            openni2.initialize({str(openni2_folder())!r})
+            print(openni2.Device.enumerate_uris())
+            dev = openni2.Device.open_any()
+            info = dev.get_device_info()
+            print(info.uri, hex(info.usbVendorId), hex(info.usbProductId))
+            s = dev.create_depth_stream()
+            s.start()
+            f = s.read_frame()
+            d = np.frombuffer(f.get_buffer_as_uint16(), dtype=np.uint16)
+            print(f.width, f.height, f.frameIndex, np.count_nonzero((d > 500) & (d < 2500)))
+        """)
+        out = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=60,
+                             env=project_env(**{SOCKET_ENV: str(sock)}), cwd=ROOT)
+    finally:
+        emulator.send_signal(signal.SIGINT)
+        assert emulator.wait(timeout=10) == 0
+    lines = out.stdout.splitlines()
+    assert lines[:2] == ["[b'emu://kinect']", "b'emu://kinect' 0x45e 0x2ae"], out.stderr
+    w, h, index, person = (int(v) for v in lines[2].split())
+    assert (w, h) == (640, 480) and index >= 1
+    assert person > 10000  # the user, 0.6-1.5 m away, fills a good part of the picture
 
 
 def test_the_source_comes_from_configuration(tmp_path: Path) -> None:
