@@ -47,6 +47,7 @@ SPINE_DROP = 0.215  # m: the torso joint (mid-spine) below the shoulder line
 HEAD_RADIUS = 0.11  # m
 CHEST_BAND = (0.30, 0.04)  # m below the shoulder tops: the band that measures visibility
 MIN_CONFIDENCE = 0.35
+TOP_MARGIN = 0.08  # m: shoulders nearer than this to the picture's top edge are not measured there
 EDGE_MARGIN = 0.02  # of the width: a Kinect has no reading in its 8 (of 640) rightmost columns
 
 
@@ -68,7 +69,9 @@ def _lost(ts: int, reason: str, confidence: float = 0.0) -> UpperBody:
 
 
 class UpperBodyTracker:
-    """Stateless per frame: each frame is read on its own, so recovery after a loss is immediate."""
+    """Each frame is read on its own, so recovery after a loss is immediate; the one thing kept is the
+    user's shoulder height, from frames where the shoulders are well inside the picture, for frames
+    where they reach its top (a user nearer than about 0.8 m). A lost user forgets it."""
 
     def __init__(self, rotation: F64, translation: F64, fov: tuple[float, float], floor_z: float) -> None:
         """rotation/translation: the depth camera's optical frame in the base frame (p = R c + t);
@@ -79,6 +82,7 @@ class UpperBodyTracker:
         self.fov = fov
         self.floor_z = floor_z
         self._rays: dict[tuple[int, int, int, int, int, int], F32] = {}
+        self.shoulder_height: float | None = None  # m above the floor, while the user is tracked
 
     def rays(self, full: tuple[int, int], shape: tuple[int, int], origin: tuple[int, int]) -> F32:
         """Base-frame direction of each pixel per metre of depth, (3, h*w), for a frame `shape` cut at
@@ -97,6 +101,13 @@ class UpperBodyTracker:
     def track(self, depth_mm: NDArray[np.uint16], timestamp_us: int, full: tuple[int, int] | None = None,
               origin: tuple[int, int] = (0, 0)) -> UpperBody:
         """The user in one frame. `full` and `origin` describe a cropped frame (default: not cropped)."""
+        body = self._track(depth_mm, timestamp_us, full, origin)
+        if not body.tracked:
+            self.shoulder_height = None
+        return body
+
+    def _track(self, depth_mm: NDArray[np.uint16], timestamp_us: int, full: tuple[int, int] | None,
+               origin: tuple[int, int]) -> UpperBody:
         h, w = depth_mm.shape
         full = full or (w, h)
         flat = depth_mm.ravel()
@@ -171,6 +182,12 @@ class UpperBodyTracker:
             at_side = _at_side(cols, full[0])
             return _lost(ts, "the user's shoulders leave the field of view" if at_side else
                          "no shoulders in the picture")
+        shoulders_cut = head_cut and shoulder_top > top - TOP_MARGIN
+        if not shoulders_cut:
+            h = self.shoulder_height
+            self.shoulder_height = shoulder_top if h is None else h + 0.2 * (shoulder_top - h)
+        elif self.shoulder_height is not None:
+            shoulder_top = max(shoulder_top, self.shoulder_height)
 
         # The chest's front, in the top view: the nearest point of each 2 cm lateral slice, fitted by a
         # line over the middle of the chest (the arms and a turned body's side stay out of it).
@@ -190,7 +207,14 @@ class UpperBodyTracker:
             return _lost(ts, "the user's shoulders leave the field of view")
         origin = np.array([a0, 0.0])  # a point of the chest's front line
         sb = (x[band] - origin[0]) * ax[0] + (y[band] - origin[1]) * ax[1]
-        s_lo, s_hi = (float(v) for v in np.percentile(sb, [1.0, 99.0]))
+        # the ends of each 2 cm slice, medians over the slices: robust to how densely an end is seen
+        sl = ((shoulder_top - up[band]) / 0.02).astype(np.int64)
+        lo = np.full(int(sl.max()) + 1, np.inf, dtype=np.float32)
+        hi = np.full(lo.size, -np.inf, dtype=np.float32)
+        np.minimum.at(lo, sl, sb)
+        np.maximum.at(hi, sl, sb)
+        seen = np.isfinite(lo)
+        s_lo, s_hi = float(np.median(lo[seen])), float(np.median(hi[seen]))
         z_sh = shoulder_top - SHOULDER_DROP + self.floor_z
 
         def on_body(along: float, height: float) -> F64:
@@ -198,11 +222,15 @@ class UpperBodyTracker:
             return np.array([p[0], p[1], height])
 
         s_left, s_right = s_hi - SHOULDER_INSET, s_lo + SHOULDER_INSET
-        if abs(math.atan(slope)) > TURNED:  # the nearer shoulder is seen whole; the far one is placed
-            if slope < 0:  # turned to the robot's left: the user's right shoulder is the nearer
-                s_left = s_right + SHOULDER_WIDTH
-            else:
-                s_right = s_left - SHOULDER_WIDTH
+        # Turned away from the camera's line of sight (not the robot's axis: a user off to one side is
+        # seen obliquely), the nearer shoulder is seen whole and the far one is placed from it.
+        chest_at = origin + 0.5 * (s_lo + s_hi) * ax
+        sight = math.atan2(self.translation[1] - chest_at[1], self.translation[0] - chest_at[0])
+        turn = math.remainder(-math.atan(slope) - sight, 2 * math.pi)  # facing, relative to the sight line
+        if turn > TURNED:  # turned to its left: the user's right shoulder is the nearer
+            s_left = s_right + SHOULDER_WIDTH
+        elif turn < -TURNED:
+            s_right = s_left - SHOULDER_WIDTH
         left = on_body(s_left, z_sh)
         right = on_body(s_right, z_sh)
         torso = on_body((s_left + s_right) / 2.0, z_sh - SPINE_DROP)
@@ -214,8 +242,8 @@ class UpperBodyTracker:
         chest_width = s_left - s_right
         expected = chest_width * (CHEST_BAND[0] - CHEST_BAND[1]) * fx * fy / (rng * rng)
         confidence = float(min(1.0, np.count_nonzero(chest) / max(expected, 1.0)))
-        if head_cut and shoulder_top >= top - 0.03:
-            confidence *= 0.5  # shoulders cut by the picture's top: their height is a guess
+        if shoulders_cut and self.shoulder_height is None:
+            confidence *= 0.5  # shoulders at the picture's top and never seen whole: a guessed height
         if confidence < MIN_CONFIDENCE:
             return _lost(ts, "the user is hidden", confidence)
 
@@ -251,7 +279,7 @@ def _shoulder_top(x: F32, y: F32, up: F32, top: float) -> float | None:
     neck = sl < k
     hx = float(np.median(ux[neck] if neck.any() else ux))
     hy = float(np.median(uy[neck] if neck.any() else uy))
-    near = (sl >= k - 1) & (sl <= k) & ((ux - hx) ** 2 + (uy - hy) ** 2 > NECK_RADIUS**2)
+    near = (sl >= k - 2) & (sl <= k) & ((ux - hx) ** 2 + (uy - hy) ** 2 > NECK_RADIUS**2)
     return float(uu[near].max()) if near.any() else top - 0.02 * k
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -98,6 +98,7 @@ def test_a_truncated_file_is_a_clear_error() -> None:
         oni.header(b"NI")
 
 
+@settings(max_examples=40, deadline=None)  # each example decodes the whole fixture
 @given(st.integers(24, 4000), st.binary(min_size=1, max_size=8))
 def test_corrupted_files_raise_oni_errors_only(pos: int, junk: bytes) -> None:
     data = bytearray(FIXTURE.read_bytes())

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from core import description
@@ -61,16 +62,34 @@ def test_accuracy_on_rendered_sequences(tracker: UpperBodyTracker, index: int) -
     assert statistics.median(errs["right_shoulder"]) <= 50.0
 
 
-@pytest.mark.parametrize("x,y", [(-0.8, 0.0), (-1.0, -0.25), (-1.0, 0.25), (-1.4, 0.4), (-1.4, -0.4)])
-def test_invariant_to_where_the_user_is_in_the_image(tracker: UpperBodyTracker, x: float, y: float) -> None:
-    pose = person.Pose(x, y, 0.0, FLOOR)
-    body = tracker.track(scene_depth(pose), 0)
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.8, 1.5), st.floats(-1.0, 1.0), st.floats(-20.0, 20.0), st.integers(0, 99))
+def test_invariant_to_where_the_user_is_in_the_image(distance: float, side: float, yaw_deg: float,
+                                                     seed: int) -> None:
+    """Anywhere in the picture with the shoulders in view (|y| up to 0.56 d - 0.3 m), facing the robot
+    within ±20°: the same accuracy, the same shoulder width, left on the left."""
+    tracker = UpperBodyTracker(R, T, (HFOV, VFOV), FLOOR)
+    pose = person.Pose(-distance, side * (0.56 * distance - 0.3), math.radians(yaw_deg), FLOOR)
+    body = tracker.track(scene_depth(pose, seed=seed), 0)
     assert body.tracked, body.reason
-    assert max(errors_mm(body, person.joints(pose)).values()) < 30.0
+    assert max(errors_mm(body, person.joints(pose)).values()) < 40.0
     width = float(np.linalg.norm(body.left_shoulder - body.right_shoulder))
     assert width == pytest.approx(2 * person.SHOULDER_Y, abs=0.03)
     assert body.left_shoulder[1] > body.right_shoulder[1]  # the user's left is the robot's left
-    assert body.distance == pytest.approx(math.hypot(x, y), abs=0.03)
+    assert body.distance == pytest.approx(math.hypot(pose.x, pose.y), abs=0.04)
+
+
+def test_the_shoulder_height_seen_farther_away_serves_when_the_user_comes_close() -> None:
+    tracker = UpperBodyTracker(R, T, (HFOV, VFOV), FLOOR)
+    near = person.Pose(-0.6, 0.0, 0.0, FLOOR)  # the shoulders reach the picture's top edge
+    alone = tracker.track(scene_depth(near), 0)
+    assert alone.tracked and errors_mm(alone, person.joints(near))["torso"] > 35.0
+    assert alone.confidence <= 0.5  # their height is a guess
+    tracker.track(scene_depth(person.Pose(-1.2, 0.0, 0.0, FLOOR)), 0)
+    after = tracker.track(scene_depth(near), 1)
+    assert max(errors_mm(after, person.joints(near)).values()) < 30.0 and after.confidence > 0.9
+    tracker.track(np.zeros((240, 320), np.uint16), 2)  # lost: forgotten
+    assert tracker.shoulder_height is None
 
 
 def test_confidence_falls_monotonically_as_a_board_rises_in_front(tracker: UpperBodyTracker) -> None:

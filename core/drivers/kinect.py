@@ -112,7 +112,10 @@ class KinectDriver:
             raise KinectError(f"{where}: cannot open: {exc}") from exc
         if config.is_file:
             device.playback.set_speed(-1.0)  # a frame per read, none skipped, whatever the reader's pace
-            device.playback.set_repeat_enabled(False)
+            # Repeat on, though read() stops after the last frame: at the end of a non-repeating file the
+            # player's thread spins over its stream list, and closing the device then crashes
+            # (use after free in OniFile, measured); repeating, it waits for the next read instead.
+            device.playback.set_repeat_enabled(True)
         else:
             try:
                 stream.set_video_mode(openni2.VideoMode(pixelFormat=PIXEL_FORMAT_DEPTH_1_MM,
