@@ -17,6 +17,7 @@ from firmware_emulators.kinect import DepthTruth, KinectEmulator, sense
 from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
+from hil.unix_socket import UnixSocketServer
 
 
 def median_ms(fn, n: int = 20) -> float:  # type: ignore[no-untyped-def]
@@ -36,7 +37,7 @@ def ramp(t: float, mode: Mode) -> DepthTruth:
 def stream(width: int, height: int, seconds: float = 3.0) -> str:
     sock = Path(tempfile.mkdtemp(prefix="lead-hil-")) / "kinect.sock"
     os.environ[SOCKET_ENV] = str(sock)
-    with KinectFeed(KinectEmulator(), sock, ramp) as feed, \
+    with UnixSocketServer(sock) as server, KinectFeed(KinectEmulator(), server, ramp) as feed, \
             KinectDriver.open(KinectConfig("emu://kinect", str(openni2_folder()), width, height)) as driver:
         count, first, t_end = 0, None, time.monotonic() + seconds
         while time.monotonic() < t_end:

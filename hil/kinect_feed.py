@@ -19,13 +19,14 @@ Truth = Callable[[float, Mode], DepthTruth]
 
 
 class KinectFeed:
-    """A background thread stepping `emulator` on a socket at `path`. `sent` keeps the last `keep` frame
-    messages by frame index, so a test can match what an OpenNI2 program received."""
+    """A background thread stepping `emulator` on `server` (the transport, closed by whoever opened it).
+    `sent` keeps the last `keep` frame messages by frame index, so a test can match what an OpenNI2
+    program received."""
 
-    def __init__(self, emulator: KinectEmulator, path: str | Path, truth: Truth, *, keep: int = 0,
+    def __init__(self, emulator: KinectEmulator, server: UnixSocketServer, truth: Truth, *, keep: int = 0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.emulator = emulator
-        self.server = UnixSocketServer(path)
+        self.server = server
         self._truth = truth
         self._keep = keep
         self._clock = clock
@@ -77,7 +78,6 @@ class KinectFeed:
     def stop(self) -> None:
         self._stop.set()
         self._thread.join()
-        self.server.close()
         if self.error is not None:
             raise RuntimeError("the Kinect feed failed") from self.error
 

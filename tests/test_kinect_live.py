@@ -18,6 +18,7 @@ from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode, decode_frame
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
+from hil.unix_socket import UnixSocketServer
 
 
 def ramp_scene(t: float, mode: Mode) -> DepthTruth:
@@ -30,7 +31,8 @@ def ramp_scene(t: float, mode: Mode) -> DepthTruth:
 def feed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     path = tmp_path / "kinect.sock"
     monkeypatch.setenv(SOCKET_ENV, str(path))
-    with KinectFeed(KinectEmulator(seed=1), path, ramp_scene, keep=200) as f:
+    with UnixSocketServer(path) as server, \
+            KinectFeed(KinectEmulator(seed=1), server, ramp_scene, keep=200) as f:
         yield f
 
 
@@ -163,3 +165,27 @@ def test_the_source_comes_from_configuration(tmp_path: Path) -> None:
     typo.write_text('[kinect]\nsource = "emu://kinect"\nmirror = true\n')
     with pytest.raises(ConfigError, match=r"typo.toml: kinect.mirror"):
         KinectConfig.from_section(Section.load(typo).table("kinect"))
+
+
+def test_in_lockstep_and_after_garbage_the_driver_resynchronises(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """No threads: the harness steps the emulator itself and writes garbage between frames; the driver
+    plugin finds the next frame's magic and delivers it intact."""
+    path = tmp_path / "kinect.sock"
+    monkeypatch.setenv(SOCKET_ENV, str(path))
+    emu = KinectEmulator(seed=4)
+    with UnixSocketServer(path) as server, \
+            KinectDriver.open(KinectConfig("emu://kinect", str(openni2_folder()), 320, 240)) as driver:
+        rx = b""
+        while len(rx) < 16:  # the driver's mode request
+            rx += server.read()
+        emu.step(0.0, rx)
+        assert emu.mode == Mode(320, 240, 30)
+        for k, junk in enumerate([b"", b"EMU", b"\x00" * 7 + b"EMUFxx", bytes(range(256))]):
+            emu.set_truth(ramp_scene(k / 30, emu.mode))
+            (emission,) = emu.step((k + 1) / 30)
+            server.write(junk + emission.data)
+            frame = driver.read(timeout=2.0)
+            sent = decode_frame(emission.data)
+            assert frame is not None and frame.index == sent.index == k + 1
+            assert frame.depth.tobytes() == sent.depth_mm.tobytes()

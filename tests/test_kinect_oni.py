@@ -18,6 +18,7 @@ from firmware_emulators.kinect import KinectEmulator
 from firmware_emulators.kinect_wire import decode_frame
 from hil.kinect_feed import KinectFeed, record_frames
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
+from hil.unix_socket import UnixSocketServer
 
 N = 8
 
@@ -38,7 +39,8 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list]:
     tmp = tmp_path_factory.mktemp("oni")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv(SOCKET_ENV, str(tmp / "kinect.sock"))
-        with KinectFeed(KinectEmulator(seed=3), tmp / "kinect.sock", ramp_scene, keep=500) as feed:
+        with UnixSocketServer(tmp / "kinect.sock") as server, \
+                KinectFeed(KinectEmulator(seed=3), server, ramp_scene, keep=500) as feed:
             feed.budget = 0
             with KinectDriver.open(KinectConfig("emu://kinect", str(openni2_folder()), 320, 240)) as driver:
                 record_frames(driver, feed, tmp / "rec.oni", N)

@@ -17,6 +17,7 @@ from firmware_emulators.kinect import KinectEmulator
 from hil.emulate.kinect import walking_user
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
+from hil.unix_socket import UnixSocketServer
 
 
 def read_xwd(path: Path) -> np.ndarray:
@@ -41,7 +42,8 @@ def test_niviewer2_shows_the_emulated_depth(tmp_path: Path) -> None:
     try:
         display = os.read(read_fd, 64).decode().strip()
         sock = tmp_path / "kinect.sock"
-        with KinectFeed(KinectEmulator(seed=2), sock, walking_user()) as feed:
+        with UnixSocketServer(sock) as server, \
+                KinectFeed(KinectEmulator(seed=2), server, walking_user()) as feed:
             env = project_env(DISPLAY=f":{display}", LD_LIBRARY_PATH=str(openni2_folder()),
                               **{SOCKET_ENV: str(sock)})
             viewer = subprocess.Popen(["NiViewer2"], env=env, cwd=tmp_path, stdout=subprocess.DEVNULL,

@@ -21,6 +21,7 @@ from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator, se
 from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
+from hil.unix_socket import UnixSocketServer
 from pybullet_world import person
 from pybullet_world.raycast import Intrinsics, Scene
 
@@ -149,7 +150,7 @@ def test_end_to_end_through_openni2(tmp_path: Path, monkeypatch: pytest.MonkeyPa
         return DepthTruth(scene.depth_image(R, T, k))
 
     monkeypatch.setenv(SOCKET_ENV, str(tmp_path / "k.sock"))
-    with KinectFeed(KinectEmulator(seed=5), tmp_path / "k.sock", truth), \
+    with UnixSocketServer(tmp_path / "k.sock") as server, KinectFeed(KinectEmulator(seed=5), server, truth), \
             KinectDriver.open(KinectConfig("emu://kinect", str(openni2_folder()), 320, 240)) as driver:
         fov = driver.fov
         bodies = []

@@ -225,22 +225,23 @@ private:
     void receive() {
         std::vector<uint16_t> pixels;
         uint8_t head[24];
-        size_t have = 0;
+        size_t have = 0, skipped = 0;
         while (m_running) {
             if (!read_exact(m_fd, head + have, sizeof(head) - have)) break;
-            if (memcmp(head, "EMUF", 4) != 0) {
-                memmove(head, head + 1, sizeof(head) - 1);  // slide one byte and look again
-                have = sizeof(head) - 1;
-                ++m_dropped;
-                continue;
-            }
-            have = 0;
             uint32_t w = le32(head + 4), h = le32(head + 8), index = le32(head + 12);
             uint64_t ts = le64(head + 16);
-            if (w == 0 || h == 0 || w * h > kMaxPixels) {
-                m_log.errorLoggerAppend("emu://kinect: frame of %ux%u refused", w, h);
+            // Not a frame header (garbage, or a false magic with an impossible size): slide one byte on.
+            if (memcmp(head, "EMUF", 4) != 0 || w == 0 || h == 0 || w > 640 || h > 480) {
+                memmove(head, head + 1, sizeof(head) - 1);
+                have = sizeof(head) - 1;
+                ++skipped;
                 continue;
             }
+            if (skipped) {
+                m_log.errorLoggerAppend("emu://kinect: skipped %zu bytes of garbage before a frame", skipped);
+                skipped = 0;
+            }
+            have = 0;
             pixels.resize(w * h);
             if (!read_exact(m_fd, pixels.data(), w * h * 2)) break;
             deliver(pixels, w, h, index, ts);
@@ -294,7 +295,6 @@ private:
     bool m_mirror = false;
     int m_fd = -1;
     std::atomic<bool> m_running{false};
-    std::atomic<unsigned long> m_dropped{0};
     std::thread m_thread;
 };
 

@@ -18,6 +18,7 @@ from firmware_emulators.kinect import HFOV, MODES, VFOV, DepthTruth, KinectEmula
 from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed, Truth, record_frames
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
+from hil.unix_socket import UnixSocketServer
 from pybullet_world import person
 from pybullet_world.raycast import Intrinsics, Scene
 
@@ -55,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     folder = openni2_folder()
     sock = args.socket or Path(tempfile.mkdtemp(prefix="lead-hil-")) / "kinect.sock"
     os.environ[SOCKET_ENV] = str(sock)  # for the driver plugin loaded into this process (--record)
-    with KinectFeed(KinectEmulator(args.seed), sock, walking_user()) as feed:
+    with UnixSocketServer(sock) as server, \
+            KinectFeed(KinectEmulator(args.seed), server, walking_user()) as feed:
         if args.record is not None:
             return record(args, folder, feed)
         print(f"emulated Kinect emu://kinect: run OpenNI2 programs with {SOCKET_ENV}={sock} and the "
