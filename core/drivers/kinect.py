@@ -214,8 +214,7 @@ class Recording:
         """
         deadline = time.monotonic() + timeout  # wall clock only to bound the wait for the library
         while frames is not None and time.monotonic() < deadline:
-            written = sum(r.type == oni.NEW_DATA for r in oni.records(self.path.read_bytes(), partial=True))
-            if written >= frames:
+            if _frames_in(self.path.read_bytes(), partial=True) >= frames:
                 break
             time.sleep(0.005)
         self._recorder.stop()
@@ -225,6 +224,10 @@ class Recording:
         if end < len(data):
             with self.path.open("r+b") as fh:
                 fh.truncate(end)
-        written = sum(r.type == oni.NEW_DATA for r in oni.records(data))
+        written = _frames_in(data)
         if frames is not None and written != frames:
             raise KinectError(f"{self.path}: the Recorder wrote {written} of {frames} frames")
+
+
+def _frames_in(data: bytes, partial: bool = False) -> int:
+    return sum(r.type == oni.NEW_DATA for r in oni.records(data, partial=partial))

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def walking_user() -> Truth:
-    """The "walking" test sequence at the sensor's native resolution, looping."""
+    """The "walking" test sequence, looping, rendered at the mode the driver asked for."""
     robot = description.load()
     seq = person.sequences(-float(robot.linkage.mount[2]))[0]
     scene = Scene()
