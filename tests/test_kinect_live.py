@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, lead_hil, project_env
 
+from conftest import ROOT, lead_hil, project_env
 from core.drivers.kinect import KinectConfig, KinectDriver, KinectError
 from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode, decode_frame

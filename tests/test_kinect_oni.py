@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, lead_hil, project_env
 from test_kinect_live import ramp_scene
 from test_oni import FIXTURE
 
+from conftest import ROOT, lead_hil, project_env
 from core.drivers.kinect import KinectConfig, KinectDriver
 from core.protocols import oni
 from firmware_emulators.kinect import KinectEmulator

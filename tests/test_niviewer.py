@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import project_env
 
+from conftest import project_env
 from firmware_emulators.kinect import KinectEmulator
 from hil.emulate.kinect import walking_user
 from hil.kinect_feed import KinectFeed
