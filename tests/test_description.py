@@ -32,7 +32,8 @@ def test_encoder_angle_round_trip(i: int, theta: float) -> None:
     joint = description.load().linkage.joints[i]
     raw = joint.raw_from_theta(theta)
     assert 0.0 <= raw < 2 * math.pi
-    assert joint.theta_from_raw(raw) == pytest.approx(theta, abs=1e-9)
+    # equal as angles: at the +-pi seam the wrap may land on either side
+    assert description.wrap_pi(joint.theta_from_raw(raw) - theta) == pytest.approx(0.0, abs=1e-9)
 
 
 @pytest.mark.parametrize(
