@@ -1,6 +1,6 @@
 """Bench runners for `lead-hil emulate DEVICE`. A module here defines DEVICE (its name on the command
-line), HELP, `add_arguments(parser)` and `run(args) -> int`; `serve_serial_on_pty` does the rest for a
-serial device."""
+line), HELP, `add_arguments(parser)` and `run(args) -> int`; `serve_serial_on_pty` (or, for an Ethernet
+device, `serve_serial_on_tcp`) does the rest for a serial device."""
 
 from __future__ import annotations
 
@@ -13,19 +13,35 @@ from typing import Any
 
 from firmware_emulators.serial_device import SerialDevice
 from hil.pty import PtyPort
-from hil.realtime import run_serial_realtime
+from hil.realtime import ByteTransport, run_serial_realtime
+from hil.tcp import TcpPort
+
+
+def _serve(device: SerialDevice[Any], truth: Callable[[float], Any], port: ByteTransport, where: str,
+           name: str) -> int:
+    """Run `device` on `port` until SIGINT/SIGTERM, after printing where a host should connect."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    print(f"{name} emulator on {where}", flush=True)
+    run_serial_realtime(device, port, truth, stop)
+    dropped: int = getattr(port, "tx_dropped", 0)
+    if dropped:
+        print(f"{dropped} bytes were not read by any host", file=sys.stderr)
+    return 0
 
 
 def serve_serial_on_pty(device: SerialDevice[Any], truth: Callable[[float], Any],
                         link: str | Path | None, name: str) -> int:
     """Run `device` on a fresh pty until SIGINT/SIGTERM; print the path a host should open."""
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
     with PtyPort(link) as port:
         where = f"{port.slave_path}" + (f" (linked as {port.link})" if port.link else "")
-        print(f"{name} emulator on {where}", flush=True)
-        run_serial_realtime(device, port, truth, stop)
-        if port.tx_dropped:
-            print(f"{port.tx_dropped} bytes were not read by any host", file=sys.stderr)
-    return 0
+        return _serve(device, truth, port, where, name)
+
+
+def serve_serial_on_tcp(device: SerialDevice[Any], truth: Callable[[float], Any], host: str, port: int,
+                        name: str) -> int:
+    """Run `device` behind a TCP listener on host:port (0 = any free port); print the address."""
+    with TcpPort(host, port) as tcp:
+        bound_host, bound_port = tcp.address
+        return _serve(device, truth, tcp, f"tcp {bound_host}:{bound_port}", name)

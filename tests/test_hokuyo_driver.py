@@ -1,0 +1,156 @@
+"""The UTM-30LX driver against the emulator in another process, over a pty (USB) and TCP (-EW), and
+the independent hokuyolx client against the emulator over TCP."""
+
+from __future__ import annotations
+
+import math
+import random
+import subprocess
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import lead_hil, project_env
+
+from core.drivers.hokuyo import HokuyoLaser, LaserConfig, LaserScan
+from core.drivers.serialport import open_port
+from firmware_emulators.utm30lx import Utm30lx
+from hil.pty import PtyPort
+from hil.realtime import run_serial_realtime
+from hil.scene2d import paper_arena
+
+POSE = (1.0, 1.5, math.pi / 2)  # the bench runner's default pose
+
+
+@pytest.fixture
+def emulator(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
+    """`lead-hil emulate laser` in its own process; yields the URL a host opens."""
+    tcp = request.param == "tcp"
+    args = ["--tcp", "127.0.0.1:0"] if tcp else ["--link", str(tmp_path / "ttyLASER")]
+    proc = subprocess.Popen(lead_hil("emulate", "laser", *args), stdout=subprocess.PIPE, text=True,
+                            env=project_env())
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert "UTM-30LX emulator on" in line, line
+        yield "socket://" + line.split("tcp ")[1].strip() if tcp else str(tmp_path / "ttyLASER")
+    finally:
+        proc.terminate()
+        assert proc.wait(10) == 0
+
+
+def collect(laser: HokuyoLaser, n: int) -> list[LaserScan]:
+    scans: list[LaserScan] = []
+    for _ in range(2000):
+        scans += laser.poll()
+        if len(scans) >= n:
+            return scans
+    raise AssertionError(f"only {len(scans)} scans")
+
+
+@pytest.mark.parametrize("emulator", ["pty", "tcp"], indirect=True)
+def test_driver_streams_the_window_at_25_ms_in_sensor_time(emulator: str, tmp_path: Path) -> None:
+    cfg = tmp_path / "laser.toml"
+    cfg.write_text(f'port = "{emulator}"\n')
+    laser = HokuyoLaser.from_config(LaserConfig.load(cfg))
+    try:
+        m = laser.start()
+        assert (m.start, m.end) == (180, 900)  # -90..+90 deg of robot.toml, 0.25 deg steps
+        scans = collect(laser, 12)
+        laser.stop()
+    finally:
+        laser.link.close()  # type: ignore[attr-defined]
+    assert np.allclose(np.diff([s.t for s in scans]), 0.025, atol=1e-9)
+    assert laser.stats.missed_scans == 0 and laser.decoder.stats.dropped_bytes == 0
+    s = scans[-1]
+    assert s.angles[0] == pytest.approx(-math.pi / 2) and s.angles[-1] == pytest.approx(math.pi / 2)
+    truth = paper_arena().ranges(*POSE, s.angles)
+    assert np.all(np.abs(s.ranges - truth) <= 0.0305)
+
+
+@pytest.mark.parametrize("emulator", ["tcp"], indirect=True)
+def test_hokuyolx_reads_the_emulator_over_tcp(emulator: str) -> None:
+    from hokuyolx import HokuyoLX
+
+    host, port = emulator.removeprefix("socket://").split(":")
+    lx = HokuyoLX(addr=(host, int(port)), timeout=5)  # time sync, PP, BM, as the client does by default
+    try:
+        assert (lx.model, lx.dmin, lx.dmax, lx.amin, lx.amax, lx.aforw, lx.scan_freq) == (
+            "UTM-30LX", 23, 60000, 0, 1080, 540, 40)
+        assert lx.version()["PROT"] == "SCIP 2.0"
+        _, scan = lx.get_dist()
+        angles = lx.get_angles()
+        assert np.all(np.abs(scan / 1000.0 - paper_arena().ranges(*POSE, angles)) <= 0.0305)
+        # Every other scan: hokuyolx expects one message per recv(), and on a loaded machine two scans
+        # 25 ms apart can arrive in one.
+        stamps = [ts for _, ts, _ in lx.iter_dist(scans=6, start=180, end=900, skips=1)]
+        assert np.diff(stamps).tolist() == [50] * 5
+        assert lx.laser_state()[0] == 3  # after a finite MD, back to single-scan (laser on)
+    finally:
+        lx.close()
+
+
+class Garbling:
+    """A transport between emulator and pty that damages what the device sends, as a noisy line would."""
+
+    def __init__(self, port: PtyPort, seed: int) -> None:
+        self.port = port
+        self.rng = random.Random(seed)
+        self.damaged = 0
+
+    def fileno(self) -> int:
+        return self.port.fileno()
+
+    def read(self, limit: int = 65536) -> bytes:
+        return self.port.read(limit)
+
+    def write(self, data: bytes) -> int:
+        if len(data) > 1000 and self.rng.random() < 0.3:  # scans only: commands' replies get through
+            b = bytearray(data)
+            where = self.rng.randrange(len(b))
+            b[where:where] = bytes(self.rng.randrange(256) for _ in range(self.rng.randrange(1, 40)))
+            data = bytes(b)
+            self.damaged += 1
+        return self.port.write(data)
+
+
+def test_driver_survives_a_damaged_line_and_counts_it() -> None:
+    device = Utm30lx()
+    angles = (np.arange(1081) - 540) * (2 * math.pi / 1440)
+    truth = paper_arena().ranges(*POSE, angles)
+    stop = threading.Event()
+    with PtyPort() as pty:
+        line = Garbling(pty, seed=7)
+        runner = threading.Thread(target=run_serial_realtime, args=(device, line, lambda t: truth, stop))
+        runner.start()
+        link = open_port(pty.slave_path, 115200, timeout=0.01)
+        try:
+            laser = HokuyoLaser(link)
+            laser.start()
+            scans = collect(laser, 30)
+        finally:
+            stop.set()
+            runner.join()
+            link.close()
+    s = laser.decoder.stats
+    assert line.damaged > 0
+    assert s.bad_checksum + s.malformed > 0 and s.dropped_bytes > 0
+    lost = laser.stats.missed_scans
+    assert lost > 0 and len(scans) + lost == round((scans[-1].t - scans[0].t) / 0.025) + 1
+    for scan in scans:  # what got through is whole and right
+        assert np.all(np.abs(scan.ranges - paper_arena().ranges(*POSE, scan.angles)) <= 0.0305)
+
+
+def test_driver_names_a_silent_or_refusing_sensor() -> None:
+    from core.drivers.hokuyo import LaserError
+
+    with PtyPort() as pty:
+        link = open_port(pty.slave_path, 115200, timeout=0.005)
+        try:
+            laser = HokuyoLaser(link, reply_reads=5)
+            with pytest.raises(LaserError, match="QT: no reply after 5 reads"):
+                laser.start()
+        finally:
+            link.close()
