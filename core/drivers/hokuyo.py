@@ -12,7 +12,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,17 +19,12 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
-from core.drivers.serialport import open_port
+from core.drivers.serialport import ByteLink, open_port
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
 DEFAULT_PATH = Path(str(resources.files("core") / "data" / "laser.toml"))
 NO_OBJECT = 1  # the UTM-30LX's error value for "no object in range"; reported as inf
-
-
-class ByteLink(Protocol):
-    def read(self, size: int = 1) -> bytes: ...
-    def write(self, data: bytes, /) -> int | None: ...
 
 
 class LaserError(RuntimeError):

@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import serial
+
+
+class ByteLink(Protocol):
+    """What a driver needs of an opened port: pyserial's read (bounded by its timeout) and write."""
+
+    def read(self, size: int = 1) -> bytes: ...
+    def write(self, data: bytes, /) -> int | None: ...
 
 
 class PortError(OSError):
