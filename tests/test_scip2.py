@@ -119,7 +119,9 @@ def test_garbage_costs_at_most_the_neighbouring_replies(where: int, garbage: byt
     assert [k for k in keys if k in survivors] == survivors
     assert len(out) <= len(msgs) + garbage.count(b"\n\n")
     lost = len(good) - len([k for k in keys if k in expected])
-    assert lost == 0 or d.stats.dropped_bytes > 0 or d.stats.bad_checksum or d.stats.malformed or d.pending
+    # what was lost is counted, still pending, or (an echo has no checksum) came through changed
+    assert lost == 0 or d.stats.dropped_bytes > 0 or d.stats.bad_checksum or d.stats.malformed or d.pending \
+        or any(k not in expected for k in keys)
 
 
 def test_a_flipped_data_byte_is_counted_and_the_next_scan_survives() -> None:

@@ -87,8 +87,9 @@ def test_garbage_costs_at_most_the_frame_it_hits(frames: list[Pose], garbage: by
     others = [f for i, f in enumerate(frames) if i != k and i != k + 1]
     assert [f for f in out if f in others] == others  # the rest all survive, in order
     assert out[-1] == sg.DEAD_ZONE or b"~" in garbage
-    if len([f for f in out if f in frames]) < len(frames):
-        assert d.stats.dropped_bytes > 0
+    if len([f for f in out if f in frames]) < len(frames):  # the damaged frame was dropped, or (there
+        # is no checksum in this protocol) it still parsed, as something else
+        assert d.stats.dropped_bytes > 0 or any(f not in frames and f != sg.DEAD_ZONE for f in out)
 
 
 def step_until(dev: StarGazer, until: float, rx: dict[float, bytes],

@@ -27,7 +27,7 @@ def _serve(device: SerialDevice[Any], truth: Callable[[float], Any], port: ByteT
     run_serial_realtime(device, port, truth, stop)
     dropped: int = getattr(port, "tx_dropped", 0)
     if dropped:
-        print(f"{dropped} bytes were not read by any host", file=sys.stderr)
+        print(f"{name}: {dropped} bytes were not read by any host", file=sys.stderr)
     return 0
 
 
