@@ -15,10 +15,19 @@ from hypothesis import strategies as st
 
 from core.config import ConfigError
 from core.description import wrap_pi
-from core.drivers.stargazer import Landmark, LandmarkMap, StarGazerConfig, StarGazerDriver, StarGazerFix
+from core.drivers.serialport import open_port
+from core.drivers.stargazer import (
+    Landmark,
+    LandmarkMap,
+    StarGazerConfig,
+    StarGazerDriver,
+    StarGazerFix,
+    locate,
+)
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose, StarGazerDecoder
 from firmware_emulators.stargazer import StarGazer, StarGazerTruth
+from hil.pty import PtyPort
 
 MAP = LandmarkMap.load()
 
@@ -111,8 +120,7 @@ def test_emulator_and_driver_geometry_invert_each_other(x: float, y: float, h: f
                     fov_half_angle=math.radians(40))
     dev.set_truth(StarGazerTruth(x, y, h, 0.6))
     (pose,) = [f for f in step_until(dev, 0.1, {0.0: sg.command("CalcStart")}) if isinstance(f, Pose)]
-    drv = StarGazerDriver(link=None, landmarks=LandmarkMap({m.id: m for m in tilted}), mount_xy=mount)  # type: ignore[arg-type]
-    fix = drv.fix(pose, 0.1)
+    fix = locate(pose, 0.1, LandmarkMap({m.id: m for m in tilted}), mount)
     assert fix is not None
     assert fix.x == pytest.approx(x, abs=2e-4) and fix.y == pytest.approx(y, abs=2e-4)  # 0.01 cm printing
     assert abs(wrap_pi(fix.heading - h)) < 2e-4 and fix.height == pytest.approx(1.9)
@@ -175,13 +183,23 @@ def test_driver_follows_the_robot_across_processes(emulator: Path, tmp_path: Pat
 
 
 def test_driver_survives_garbage_and_unknown_landmarks() -> None:
-    drv = StarGazerDriver(link=None, landmarks=MAP)  # type: ignore[arg-type]
     wire = (b"\x00\xff~^I594|+1.00|+2.00|+3.00|190.00`garbage~*DeadZone`~^I999|+1|+2|+3|190`~^I5"
-            b"~^I594|+0.00|+0.00|+0.00|190.00`")
-    frames = drv.decoder.feed(wire)
-    fixes = [drv.fix(f, 0.0) for f in frames if isinstance(f, Pose)]
-    assert len(frames) == 4 and fixes[1] is None and drv.stats.unknown_landmark == 1
-    assert fixes[2] == StarGazerFix(0.0, 1.0, 1.5, 0.0, 594, 1.9)
+            b"~^I594|+0.00|+0.00|+0.00|190.00`~*MAPID|7`")
+    with PtyPort() as pty:
+        link = open_port(pty.slave_path, 115200, timeout=0.02)
+        try:
+            drv = StarGazerDriver(link, MAP)
+            pty.write(wire)
+            fixes: list[StarGazerFix] = []
+            for _ in range(20):
+                fixes += drv.poll()
+        finally:
+            link.close()
+    got = [(round(f.t, 6), round(f.x, 9), round(f.y, 9), f.landmark) for f in fixes]
+    assert got == [(0.1, 1.02, 1.53, 594), (0.4, 1.0, 1.5, 594)]  # x, y in cm from landmark 594 at (1, 1.5)
+    assert fixes[1] == StarGazerFix(0.4, 1.0, 1.5, 0.0, 594, 1.9)
+    st_ = drv.stats
+    assert (st_.results, st_.dead_zone, st_.unknown_landmark, st_.other) == (4, 1, 1, 1)
     # dropped: \x00\xff, "garbage", and the broken "~^I5"
     assert drv.decoder.stats.dropped_bytes == 2 + 7 + 4 and drv.decoder.stats.malformed == 1
 

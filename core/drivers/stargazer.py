@@ -215,16 +215,24 @@ class StarGazerDriver:
         return out
 
     def fix(self, pose: Pose, t: float) -> StarGazerFix | None:
-        """Robot pose in the world from the sensor's pose against a landmark of the map."""
-        lm = self.landmarks.landmarks.get(pose.marker_id)
-        if lm is None:
+        fix = locate(pose, t, self.landmarks, self.mount_xy)
+        if fix is None:
             self.stats.unknown_landmark += 1
-            return None
-        heading = wrap_pi(lm.yaw - math.radians(pose.angle_deg))  # the firmware's angle is negated
-        c, s = math.cos(lm.yaw), math.sin(lm.yaw)
-        lx, ly = pose.x_cm / 100.0, pose.y_cm / 100.0
-        sx, sy = lm.x + c * lx - s * ly, lm.y + s * lx + c * ly
-        ch, sh = math.cos(heading), math.sin(heading)
-        mx, my = self.mount_xy
-        return StarGazerFix(t, sx - ch * mx + sh * my, sy - sh * mx - ch * my, heading, lm.id,
-                            pose.z_cm / 100.0)
+        return fix
+
+
+def locate(pose: Pose, t: float, landmarks: LandmarkMap,
+           mount_xy: tuple[float, float]) -> StarGazerFix | None:
+    """The robot's pose in the world from the sensor's pose against a landmark of the map (None if the
+    landmark is not in it). The sensor sits at `mount_xy` in the robot frame, facing forward."""
+    lm = landmarks.landmarks.get(pose.marker_id)
+    if lm is None:
+        return None
+    heading = wrap_pi(lm.yaw - math.radians(pose.angle_deg))  # the firmware's angle is negated
+    c, s = math.cos(lm.yaw), math.sin(lm.yaw)
+    lx, ly = pose.x_cm / 100.0, pose.y_cm / 100.0
+    sx, sy = lm.x + c * lx - s * ly, lm.y + s * lx + c * ly
+    ch, sh = math.cos(heading), math.sin(heading)
+    mx, my = mount_xy
+    x, y = sx - ch * mx + sh * my, sy - sh * mx - ch * my
+    return StarGazerFix(t, x, y, heading, lm.id, pose.z_cm / 100.0)
