@@ -24,7 +24,7 @@ class Scene2D:
             e = self.walls[:, 2:] - self.walls[:, :2]
             # ray t*d = p0 + s*e  ->  t = cross(p0, e) / cross(d, e), s = cross(p0, d) / cross(d, e)
             den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 t = (p0[None, :, 0] * e[None, :, 1] - p0[None, :, 1] * e[None, :, 0]) / den
                 s = (p0[None, :, 0] * d[:, None, 1] - p0[None, :, 1] * d[:, None, 0]) / den
             hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= 0) & (s <= 1)

@@ -154,3 +154,15 @@ def test_driver_names_a_silent_or_refusing_sensor() -> None:
                 laser.start()
         finally:
             link.close()
+
+
+def test_a_vanished_port_is_a_laser_error_not_a_traceback() -> None:
+    from core.drivers.hokuyo import LaserError
+
+    pty = PtyPort()
+    link = open_port(pty.slave_path, 115200, timeout=0.005)
+    laser = HokuyoLaser(link)
+    link.close()  # as when the USB cable is pulled
+    pty.close()
+    with pytest.raises(LaserError, match="reading the laser's port failed"):
+        laser.poll()

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from core.protocols import scip2
 from core.protocols.scip2 import Reply, Scan
@@ -122,3 +124,27 @@ def test_truth_must_have_one_range_per_step() -> None:
     with pytest.raises(ValueError, match="1081"):
         Utm30lx().set_truth(np.zeros(10))
     assert UTM_30LX.period == 0.025
+
+
+@given(x=st.floats(0.5, 4.5), y=st.floats(0.5, 5.5), h=st.floats(-math.pi, math.pi))
+def test_scene_ranges_end_on_a_surface(x: float, y: float, h: float) -> None:
+    scene = paper_arena()
+    inside = np.hypot(scene.cylinders[:, 0] - x, scene.cylinders[:, 1] - y) > scene.cylinders[:, 2]
+    r = scene.ranges(x, y, h, ANGLES[::20])
+    a = h + ANGLES[::20]
+    px, py = x + r * np.cos(a), y + r * np.sin(a)
+    on_wall = (np.abs(px) < 1e-9) | (np.abs(px - 5) < 1e-9) | (np.abs(py) < 1e-9) | (np.abs(py - 6) < 1e-9)
+    cx, cy, cr = scene.cylinders.T
+    on_cylinder = (np.abs(np.hypot(px[:, None] - cx, py[:, None] - cy) - cr) < 1e-9).any(axis=1)
+    assert np.all(np.isfinite(r)) and np.all(on_wall | on_cylinder)  # a closed room: every ray hits
+    if inside.all():  # and nothing nearer: a few points before the hit are in free space
+        for f in (0.25, 0.5, 0.99):
+            qx, qy = x + f * r * np.cos(a), y + f * r * np.sin(a)
+            dq = np.hypot(qx[:, None] - scene.cylinders[:, 0], qy[:, None] - scene.cylinders[:, 1])
+            assert np.all(dq > scene.cylinders[:, 2] - 1e-9)
+
+
+def test_scene_known_ranges() -> None:
+    scene = paper_arena()
+    r = scene.ranges(1.0, 2.5, 0.0, np.array([0.0, math.pi / 2, math.pi, -math.pi / 2]))
+    assert np.allclose(r, [0.75, 3.5, 1.0, 2.5])  # cylinder at (2, 2.5) r 0.25; walls at y 6, x 0, y 0

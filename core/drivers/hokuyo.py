@@ -99,7 +99,10 @@ class HokuyoLaser:
     # ------------------------------------------------------------ requests
 
     def _read(self) -> list[Reply | Scan]:
-        data = self.link.read(self.READ_SIZE)
+        try:
+            data = self.link.read(self.READ_SIZE)
+        except OSError as exc:  # pyserial's SerialException too: the port went away
+            raise LaserError(f"reading the laser's port failed: {exc}") from exc
         if not data:
             self.stats.empty_reads += 1
             return []

@@ -148,13 +148,19 @@ class StarGazerDriver:
             if self.byte_gap:
                 self._sleep(self.byte_gap)
 
+    def _read(self) -> list[Message | Pose]:
+        try:
+            data = self.link.read(self.READ_SIZE)
+        except OSError as exc:  # pyserial's SerialException too: the port went away
+            raise StarGazerError(f"reading the StarGazer's port failed: {exc}") from exc
+        if not data:
+            self.stats.empty_reads += 1
+            return []
+        return self.decoder.feed(data)
+
     def _await(self, want: Message, reads: int) -> bool:
         for _ in range(reads):
-            data = self.link.read(self.READ_SIZE)
-            if not data:
-                self.stats.empty_reads += 1
-                continue
-            frames = self.decoder.feed(data)
+            frames = self._read()
             if want in frames:
                 i = frames.index(want)
                 self._queue += frames[:i] + frames[i + 1:]
@@ -193,12 +199,7 @@ class StarGazerDriver:
 
     def poll(self) -> list[StarGazerFix]:
         """Read what has arrived (at most one port timeout); return the fixes in it."""
-        frames, self._queue = self._queue, []
-        data = self.link.read(self.READ_SIZE)
-        if data:
-            frames += self.decoder.feed(data)
-        else:
-            self.stats.empty_reads += 1
+        frames, self._queue = [*self._queue, *self._read()], []
         out = []
         for f in frames:
             if f == sg.DEAD_ZONE or (isinstance(f, Pose) and f.mode == "I"):
