@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import lead_hil, project_env
 
+from conftest import lead_hil, project_env
 from core.drivers.hokuyo import HokuyoLaser, LaserConfig, LaserScan
 from core.drivers.serialport import open_port
 from firmware_emulators.utm30lx import Utm30lx

@@ -9,10 +9,10 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from conftest import lead_hil, project_env
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import lead_hil, project_env
 from core.config import ConfigError
 from core.description import wrap_pi
 from core.drivers.serialport import open_port
