@@ -7,6 +7,7 @@ error values, and stamps each scan with its 24-bit millisecond timer at step 0.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,7 +65,6 @@ class _Job:
     tag: str
     next_scan: int  # index k of the next scan to send (scan k starts at k * period)
     left: int | None  # scans still to send, None = until QT
-    lit_laser: bool = False  # MD turned the laser on, so it turns it off when done
 
 
 class Utm30lx:
@@ -170,8 +170,9 @@ class Utm30lx:
             status = "00"
         data = scip2.encode_scan(echo, status, stamp, self.measure(m), m.nchars)
         if job.left == 0:
-            self._jobs.remove(job)
-            if job.lit_laser:
+            if job in self._jobs:
+                self._jobs.remove(job)
+            if m.streaming:  # the manual: the laser goes off once the requested scans are sent
                 self._laser = False
         return data
 
@@ -226,14 +227,19 @@ class Utm30lx:
         first = self._scan_index_after(t)
         if m.streaming:
             self._jobs = [j for j in self._jobs if not j.measure.streaming]
-            lit = not self._laser
-            self._laser = True
-            self._jobs.append(_Job(m, cmd.tag, first, m.scans or None, lit_laser=lit))
+            self._laser = True  # MD lights the laser itself
+            self._jobs.append(_Job(m, cmd.tag, first, m.scans or None))
             return scip2.encode_reply(cmd.echo, "00")
         if not self._laser:
             return scip2.encode_reply(cmd.echo, "10")
-        self._jobs.append(_Job(m, cmd.tag, first, 1))
-        return b""  # GD/GS answer with the data of the next whole scan
+        # GD/GS: the latest measurement, i.e. the last scan whose requested steps are all measured
+        job = _Job(m, cmd.tag, first, 1)
+        latest = math.floor(t / self.spec.period - (m.end + 1) / self.spec.ares + 1e-9)
+        if latest >= 0:
+            job.next_scan = latest
+            return self._scan_message(job)
+        self._jobs.append(job)  # none yet since power-on: the first one
+        return b""
 
     def _time_sync(self, cmd: Command, t: float) -> bytes:
         echo = cmd.echo

@@ -3,9 +3,11 @@ the independent hokuyolx client against the emulator over TCP."""
 
 from __future__ import annotations
 
+import json
 import math
 import random
 import subprocess
+import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -70,26 +72,34 @@ def test_driver_streams_the_window_at_25_ms_in_sensor_time(emulator: str, tmp_pa
     assert np.all(np.abs(s.ranges - truth) <= 0.0305)
 
 
+HOKUYOLX_CLIENT = """
+import json, sys
+import numpy as np
+from hokuyolx import HokuyoLX
+lx = HokuyoLX(addr=(sys.argv[1], int(sys.argv[2])), timeout=5)  # time sync, PP, BM, as it does by default
+_, scan = lx.get_dist()
+# Every other scan: hokuyolx expects one message per recv(); on a loaded machine two scans 25 ms apart
+# can come in one.
+stamps = [int(ts) for _, ts, _ in lx.iter_dist(scans=6, start=180, end=900, skips=1)]
+print(json.dumps({"info": [lx.model, lx.dmin, lx.dmax, lx.amin, lx.amax, lx.aforw, lx.scan_freq],
+                  "prot": lx.version()["PROT"], "scan": scan.tolist(), "angles": lx.get_angles().tolist(),
+                  "stamps": stamps, "state": lx.laser_state()[0]}))
+lx.close()
+"""
+
+
 @pytest.mark.parametrize("emulator", ["tcp"], indirect=True)
 def test_hokuyolx_reads_the_emulator_over_tcp(emulator: str) -> None:
-    from hokuyolx import HokuyoLX
-
+    # In its own process, with a timeout: hokuyolx spins forever on a connection closed under it.
     host, port = emulator.removeprefix("socket://").split(":")
-    lx = HokuyoLX(addr=(host, int(port)), timeout=5)  # time sync, PP, BM, as the client does by default
-    try:
-        assert (lx.model, lx.dmin, lx.dmax, lx.amin, lx.amax, lx.aforw, lx.scan_freq) == (
-            "UTM-30LX", 23, 60000, 0, 1080, 540, 40)
-        assert lx.version()["PROT"] == "SCIP 2.0"
-        _, scan = lx.get_dist()
-        angles = lx.get_angles()
-        assert np.all(np.abs(scan / 1000.0 - paper_arena().ranges(*POSE, angles)) <= 0.0305)
-        # Every other scan: hokuyolx expects one message per recv(), and on a loaded machine two scans
-        # 25 ms apart can arrive in one.
-        stamps = [ts for _, ts, _ in lx.iter_dist(scans=6, start=180, end=900, skips=1)]
-        assert np.diff(stamps).tolist() == [50] * 5
-        assert lx.laser_state()[0] == 3  # after a finite MD, back to single-scan (laser on)
-    finally:
-        lx.close()
+    done = subprocess.run([sys.executable, "-c", HOKUYOLX_CLIENT, host, port], capture_output=True, text=True,
+                          timeout=60, check=True)
+    got = json.loads(done.stdout)
+    assert got["info"] == ["UTM-30LX", 23, 60000, 0, 1080, 540, 40] and got["prot"] == "SCIP 2.0"
+    truth = paper_arena().ranges(*POSE, np.array(got["angles"]))
+    assert np.all(np.abs(np.array(got["scan"]) / 1000.0 - truth) <= 0.0305)
+    assert np.diff(got["stamps"]).tolist() == [50] * 5
+    assert got["state"] == 0  # a finite MD turns the laser off when done
 
 
 class Garbling:

@@ -19,6 +19,7 @@ def test_golden_checksums_and_encodings() -> None:
     assert scip2.encode_int(1234, 2) == b"CB"
     assert scip2.encode_int(5432, 3) == b"1Dh"
     assert scip2.decode_int(b"CB") == 1234 and scip2.decode_int(b"1Dh") == 5432
+    assert scip2.encode_int(16_000_000, 4) == b"m2@0"
     assert scip2.encode_int(0, 4) == b"0000" and scip2.encode_int((1 << 24) - 1, 4) == b"oooo"
 
 

@@ -57,6 +57,7 @@ def test_finite_md_counts_down_and_skips_scans() -> None:
     assert [f.timestamp_ms for f in scans] == [0, 75, 150]  # skip 2: every third scan
     assert all(len(f.values) == 361 for f in scans)  # clusters of 2 over 721 steps
     assert dev.next_event() is None
+    assert run(dev, {0.6: b"%ST\n"}, 0.61)[0][1].lines == (b"000",)  # and the laser went off
 
 
 def test_accuracy_quantisation_and_error_values() -> None:
@@ -112,12 +113,13 @@ def test_garbage_from_the_host_is_answered_or_counted() -> None:
     assert dev.command_stats.malformed == 1 and dev.command_stats.dropped_bytes >= 100
 
 
-def test_gd_answers_with_the_next_whole_scan() -> None:
+def test_gd_answers_at_once_with_the_latest_scan() -> None:
     dev = Utm30lx()
-    out = run(dev, {0.0: b"BM\n", 0.03: b"GS0540054000\n"}, 0.1)
-    (t, scan), = [(t, f) for t, f in out if isinstance(f, Scan)]
-    assert scan.timestamp_ms == 50 and scan.status == "00" and len(scan.values) == 1
-    assert t == pytest.approx(0.050 + 0.025 * 541 / 1440, abs=0.0011)
+    out = run(dev, {0.0: b"BM\n", 0.035: b"GS0540054000\n", 0.04: b"GD0000108000\n"}, 0.1)
+    (t1, s1), (t2, s2) = [(t, f) for t, f in out if isinstance(f, Scan)]
+    assert (t1, s1.timestamp_ms, len(s1.values)) == (0.035, 25, 1)  # scan 1 had measured step 540 at 34.4 ms
+    assert (t2, s2.timestamp_ms, len(s2.values)) == (0.04, 0, 1081)  # but not yet step 1080 at 40 ms
+    assert s1.status == s2.status == "00" and s1.echo == "GS0540054000"
 
 
 def test_truth_must_have_one_range_per_step() -> None:
