@@ -103,6 +103,13 @@ def test_any_chunking_decodes_the_same(cuts: list[int]) -> None:
     assert len(out) == len(msgs) and d.stats.dropped_bytes == 0 and d.pending == 0
 
 
+def wire_size(f: Reply | Scan) -> int:
+    if isinstance(f, Scan):
+        return len(scip2.encode_scan(f.echo.encode(), f.status, f.timestamp_ms, f.values, f.measure.nchars))
+    info = f.echo[:2] in scip2.INFO_COMMANDS  # their lines lost the ';' before the checksum
+    return len(scip2.encode_reply(f.echo.encode(), f.status, f.lines)) + (len(f.lines) if info else 0)
+
+
 @given(where=st.integers(0, 7), garbage=st.binary(min_size=1, max_size=200), data=st.data())
 @settings(max_examples=150, deadline=None)
 def test_garbage_costs_at_most_the_neighbouring_replies(where: int, garbage: bytes,
@@ -120,6 +127,8 @@ def test_garbage_costs_at_most_the_neighbouring_replies(where: int, garbage: byt
     assert [k for k in keys if k in survivors] == survivors
     assert len(out) <= len(msgs) + garbage.count(b"\n\n")
     lost = len(good) - len([k for k in keys if k in expected])
+    # every byte is in a frame, dropped (and counted) or pending
+    assert d.stats.bytes_in == sum(map(wire_size, out)) + d.stats.dropped_bytes + d.pending
     # what was lost is counted, still pending, or (an echo has no checksum) came through changed
     assert lost == 0 or d.stats.dropped_bytes > 0 or d.stats.bad_checksum or d.stats.malformed or d.pending \
         or any(k not in expected for k in keys)

@@ -338,7 +338,7 @@ class ReplyDecoder(StreamDecoder["Reply | Scan"]):
                 j += 1
             if j < n:  # a line failed its checksum: the reply is lost; that line may start the next one
                 self.stats.bad_checksum += 1
-                self.stats.dropped_bytes += sum(len(x) + 1 for x in lines[i:j])
+                self.stats.dropped_bytes += sum(len(x) + 1 for x in lines[i:j]) - at  # `at`: counted above
                 i = j
                 continue
             frame = self._frame(echo, status, data)
