@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import statistics
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import serial
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -67,9 +67,27 @@ def split_lines(data: bytes) -> object:
     return data.split(b"\n")
 
 
+class TimedLink:
+    """A port whose reads are timed in CPU time, to tell the port's cost from the driver's own."""
+
+    def __init__(self, port: serial.SerialBase) -> None:
+        self.port = port
+        self.cpu = 0.0
+
+    def read(self, size: int = 1) -> bytes:
+        c = time.process_time()
+        data: bytes = self.port.read(size)
+        self.cpu += time.process_time() - c
+        return data
+
+    def write(self, data: bytes, /) -> int | None:
+        n: int | None = self.port.write(data)
+        return n
+
+
 def realtime_cpu(seconds: float, devices: tuple[str, ...]) -> tuple[float, float, int, int]:
     """The drivers of `devices` reading their emulators (other processes, ptys) for `seconds`: CPU share
-    of this process (user, system), and the scans and fixes it got."""
+    of this process in all and in port reads, and the scans and fixes it got."""
     links = {name: Path(f"/tmp/bench-{name}-{time.monotonic_ns()}") for name in devices}
     procs = [subprocess.Popen([sys.executable, "-m", "hil.cli", "emulate", name, "--link", str(link),
                                *(["--update-delay", "0.2"] if name == "stargazer" else [])],
@@ -77,25 +95,27 @@ def realtime_cpu(seconds: float, devices: tuple[str, ...]) -> tuple[float, float
     try:
         for p in procs:
             assert p.stdout is not None and "emulator on" in p.stdout.readline()
+        ports = {name: TimedLink(open_port(str(link), 115200, timeout=0.01)) for name, link in links.items()}
         sg = laser = None
-        if "stargazer" in links:  # first: its set-up takes a while, and the laser would stream unread
-            sg = StarGazerDriver(open_port(str(links["stargazer"]), 115200, timeout=0.01), LandmarkMap.load(),
-                                 byte_gap=0.002)
+        if "stargazer" in ports:  # first: its set-up takes a while, and the laser would stream unread
+            sg = StarGazerDriver(ports["stargazer"], LandmarkMap.load(), byte_gap=0.002)
             sg.start()
-        if "laser" in links:
-            laser = HokuyoLaser(open_port(str(links["laser"]), 115200, timeout=0.01))
+        if "laser" in ports:
+            laser = HokuyoLaser(ports["laser"])
             laser.start()
         scans = fixes = 0
-        c0, w0 = os.times(), time.perf_counter()
+        read0 = sum(p.cpu for p in ports.values())
+        c0, w0 = time.process_time(), time.perf_counter()
         while time.perf_counter() - w0 < seconds:
             scans += len(laser.poll()) if laser else 0
             fixes += len(sg.poll()) if sg else 0
-        c1, wall = os.times(), time.perf_counter() - w0
+        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        reads = sum(p.cpu for p in ports.values()) - read0
         if laser:
             laser.stop()
         if sg:
             sg.stop_calc()
-        return (c1.user - c0.user) / wall, (c1.system - c0.system) / wall, scans, fixes
+        return cpu / wall, reads / wall, scans, fixes
     finally:
         for p in procs:
             p.terminate()
@@ -127,10 +147,10 @@ def main() -> int:
     print(f"measured with the drivers on live emulators (pty reads, decoding, conversion; -90..+90 deg "
           f"window), {args.seconds:.0f} s each:")
     for devices in (("laser",), ("stargazer",), ("laser", "stargazer")):
-        user, system, scans, fixes = realtime_cpu(args.seconds, devices)
-        print(f"  {' + '.join(devices):18s}: {100 * (user + system):5.2f} % of one core "
-              f"(user {100 * user:.2f} %, system {100 * system:.2f} %); {scans / args.seconds:.1f} scans/s, "
-              f"{fixes / args.seconds:.1f} fixes/s")
+        total, reads, scans, fixes = realtime_cpu(args.seconds, devices)
+        print(f"  {' + '.join(devices):18s}: {100 * total:5.2f} % of one core: pyserial reads "
+              f"{100 * reads:.2f} %, decoding and conversion {100 * (total - reads):.2f} %; "
+              f"{scans / args.seconds:.1f} scans/s, {fixes / args.seconds:.1f} fixes/s")
     return 0
 
 

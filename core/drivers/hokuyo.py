@@ -89,6 +89,7 @@ class HokuyoLaser:
         self._queue: list[Reply | Scan] = []
         self._last_ms: int | None = None
         self._wraps = 0
+        self._angles: tuple[Measure, NDArray[np.float64]] | None = None  # the last measure's, computed once
 
     @classmethod
     def from_config(cls, config: LaserConfig,
@@ -178,11 +179,17 @@ class HokuyoLaser:
                          timestamp_ms=f.timestamp_ms)
 
     def angles(self, m: Measure) -> NDArray[np.float64]:
-        """The centre angle of each value (a cluster's middle step)."""
+        """The centre angle of each value (a cluster's middle step). Shared by the scans of one MD: do not
+        modify it."""
+        if self._angles is not None and self._angles[0] == m:
+            return self._angles[1]
         p = self.params
         first = m.start + (m.group - 1) / 2.0 - p["AFRT"]
         steps = first + m.group * np.arange(m.count, dtype=np.float64)
-        return steps * (2 * math.pi / p["ARES"])
+        angles = steps * (2 * math.pi / p["ARES"])
+        angles.flags.writeable = False
+        self._angles = (m, angles)
+        return angles
 
     def ranges(self, values: NDArray[np.uint32]) -> NDArray[np.float64]:
         v = values.astype(np.float64)

@@ -292,6 +292,37 @@ def _find_echo(line: bytes) -> int:
     return 0 if _ANY_ECHO.match(line) and not _ECHO.match(line) else -1  # a command not in the list
 
 
+_MEASURE_NAMES = {name.encode() for name in MEASURE_COMMANDS}
+_FULL = LINE_CHARS + 2  # a full data line: 64 characters, checksum, LF
+
+
+def _whole_scan(echo: bytes, status: str, lines: list[bytes]) -> Scan | None:
+    """A scan whose lines are all well formed, checked with a few array operations; None otherwise."""
+    if len(lines) < 2 or len(lines[0]) != 5 or lines[0][4] != checksum(lines[0][:4]):
+        return None
+    last = lines[-1]
+    if not 2 <= len(last) <= LINE_CHARS + 1 or last[-1] != checksum(last[:-1]):
+        return None
+    full = b"\n".join(lines[1:-1]) + b"\n" if len(lines) > 2 else b""
+    a = np.frombuffer(full, dtype=np.uint8)
+    if a.size % _FULL:
+        return None
+    a = a.reshape(-1, _FULL)
+    if a.size and ((a[:, -1] != 0x0A).any() or (((a[:, :LINE_CHARS].sum(axis=1) & 0x3F) + 0x30)
+                                               != a[:, LINE_CHARS]).any()):
+        return None  # LFs in the right places prove every line has 64 characters
+    try:
+        cmd = parse_command(echo)
+        m = parse_measure(cmd, 0, 9999)
+        values = decode_values(a[:, :LINE_CHARS].tobytes() + last[:-1], m.nchars)
+    except ValueError:
+        return None
+    if len(values) != m.count:
+        return None
+    remaining = int(cmd.params[11:13]) if m.streaming else 0
+    return Scan(echo.decode("ascii"), status, m, remaining, decode_int(lines[0][:4]), values)
+
+
 def _status_ok(line: bytes) -> bool:
     return len(line) == 3 and line[2] == checksum(line[:2])
 
@@ -325,6 +356,11 @@ class ReplyDecoder(StreamDecoder["Reply | Scan"]):
                 self.stats.dropped_bytes += at
             echo = line[at:]
             status = lines[i + 1][:2].decode("ascii")
+            if echo[:2] in _MEASURE_NAMES and status in ("00", "99"):
+                scan = _whole_scan(echo, status, lines[i + 2:])
+                if scan is not None:  # the common case, checked in bulk; anything odd goes line by line
+                    out.append(scan)
+                    return
             info = echo[:2].decode("latin-1") in INFO_COMMANDS
             j = i + 2
             data: list[bytes] = []
