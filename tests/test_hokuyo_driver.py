@@ -176,3 +176,23 @@ def test_a_vanished_port_is_a_laser_error_not_a_traceback() -> None:
     pty.close()
     with pytest.raises(LaserError, match="reading the laser's port failed"):
         laser.poll()
+
+
+def test_a_sensor_reporting_impossible_parameters_is_refused_by_name() -> None:
+    from core.drivers.hokuyo import LaserError
+    from firmware_emulators.utm30lx import Utm30lxSpec
+
+    stop = threading.Event()
+    device = Utm30lx(Utm30lxSpec(afrt=2000))  # front step outside AMIN..AMAX
+    with PtyPort() as pty:
+        truth = np.full(1081, 9.0)
+        runner = threading.Thread(target=run_serial_realtime, args=(device, pty, lambda t: truth, stop))
+        runner.start()
+        link = open_port(pty.slave_path, 115200, timeout=0.01)
+        try:
+            with pytest.raises(LaserError, match=r"PP parameters make no sense: .*'AFRT': '2000'"):
+                HokuyoLaser(link).start()
+        finally:
+            stop.set()
+            runner.join()
+            link.close()

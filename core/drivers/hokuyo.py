@@ -136,11 +136,14 @@ class HokuyoLaser:
         except (KeyError, ValueError) as exc:
             raise LaserError(f"PP reply lacks a parameter: {exc}: {pp}") from None
         p = self.params
+        if p["ARES"] <= 0 or p["SCAN"] <= 0 or not p["AMIN"] <= p["AFRT"] <= p["AMAX"]:
+            raise LaserError(f"PP parameters make no sense: {pp}")
         per_step = 2 * math.pi / p["ARES"]
         start = max(p["AMIN"], p["AFRT"] + math.ceil(self.fov[0] / per_step - 1e-9))
         end = min(p["AMAX"], p["AFRT"] + math.floor(self.fov[1] / per_step + 1e-9))
         self.request(Command("BM"), ok=("00", "02"))  # 02: the laser was already on
         self.measure = Measure("MD", start, end, self.cluster, 0, 0)
+        self._last_ms = None  # a new stream: no gap to the last one
         self.request(self.measure.command_line())
         return self.measure
 
