@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pose", type=float, nargs=3, default=[2.5, 3.0, 0.0], metavar=("X", "Y", "HEADING_DEG"),
                    help="the robot's pose in the room (m, m, deg)")
     p.add_argument("--circle", type=float, default=0.0, metavar="RADIUS",
-                   help="drive a circle of this radius (m) about --pose at 0.3 m/s instead of standing still")
+                   help="drive a circle of this radius (m) about X, Y at 0.3 m/s, starting with HEADING_DEG")
     p.add_argument("--update-delay", type=float, default=2.5,
                    help="seconds from SetEnd to ~!ParameterUpdate` (the guide: 2-3 s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     def truth(t: float) -> StarGazerTruth:
         if r <= 0:
             return StarGazerTruth(x0, y0, h0, height)
-        a = 0.3 * t / r  # counter-clockwise about (x0, y0), heading along the circle
-        return StarGazerTruth(x0 + r * math.sin(a), y0 - r * math.cos(a), h0 + a, height)
+        h = h0 + 0.3 * t / r  # counter-clockwise about (x0, y0), heading along the circle
+        return StarGazerTruth(x0 + r * math.sin(h), y0 - r * math.cos(h), h, height)
 
     return serve_serial_on_pty(device, truth, args.link, name="StarGazer")
