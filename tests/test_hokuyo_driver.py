@@ -78,9 +78,9 @@ import numpy as np
 from hokuyolx import HokuyoLX
 lx = HokuyoLX(addr=(sys.argv[1], int(sys.argv[2])), timeout=5)  # time sync, PP, BM, as it does by default
 _, scan = lx.get_dist()
-# Every other scan: hokuyolx expects one message per recv(); on a loaded machine two scans 25 ms apart
-# can come in one.
-stamps = [int(ts) for _, ts, _ in lx.iter_dist(scans=6, start=180, end=900, skips=1)]
+# Every tenth scan: hokuyolx expects each recv() to end where a message ends, and on a loaded machine
+# it can fall 25 ms behind. (For the same reason the first scan may be swallowed with MD's echo.)
+stamps = [int(ts) for _, ts, _ in lx.iter_dist(scans=4, start=180, end=900, skips=9)]
 print(json.dumps({"info": [lx.model, lx.dmin, lx.dmax, lx.amin, lx.amax, lx.aforw, lx.scan_freq],
                   "prot": lx.version()["PROT"], "scan": scan.tolist(), "angles": lx.get_angles().tolist(),
                   "stamps": stamps, "state": lx.laser_state()[0]}))
@@ -93,12 +93,13 @@ def test_hokuyolx_reads_the_emulator_over_tcp(emulator: str) -> None:
     # In its own process, with a timeout: hokuyolx spins forever on a connection closed under it.
     host, port = emulator.removeprefix("socket://").split(":")
     done = subprocess.run([sys.executable, "-c", HOKUYOLX_CLIENT, host, port], capture_output=True, text=True,
-                          timeout=60, check=True)
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
     got = json.loads(done.stdout)
     assert got["info"] == ["UTM-30LX", 23, 60000, 0, 1080, 540, 40] and got["prot"] == "SCIP 2.0"
     truth = paper_arena().ranges(*POSE, np.array(got["angles"]))
     assert np.all(np.abs(np.array(got["scan"]) / 1000.0 - truth) <= 0.0305)
-    assert np.diff(got["stamps"]).tolist() == [50] * 5
+    assert len(got["stamps"]) >= 3 and set(np.diff(got["stamps"]).tolist()) == {250}
     assert got["state"] == 0  # a finite MD turns the laser off when done
 
 
