@@ -84,6 +84,14 @@ class TimedLink:
         n: int | None = self.port.write(data)
         return n
 
+    @property
+    def in_waiting(self) -> int:
+        n: int = self.port.in_waiting
+        return n
+
+    def close(self) -> None:
+        self.port.close()
+
 
 def realtime_cpu(seconds: float, devices: tuple[str, ...]) -> tuple[float, float, int, int]:
     """The drivers of `devices` reading their emulators (other processes, ptys) for `seconds`: CPU share

@@ -63,7 +63,7 @@ def test_driver_streams_the_window_at_25_ms_in_sensor_time(emulator: str, tmp_pa
         scans = collect(laser, 12)
         laser.stop()
     finally:
-        laser.link.close()  # type: ignore[attr-defined]
+        laser.link.close()
     assert np.allclose(np.diff([s.t for s in scans]), 0.025, atol=1e-9)
     assert laser.stats.missed_scans == 0 and laser.decoder.stats.dropped_bytes == 0
     s = scans[-1]

@@ -173,7 +173,7 @@ def test_driver_follows_the_robot_across_processes(emulator: Path, tmp_path: Pat
                 break
         drv.stop_calc()
     finally:
-        drv.link.close()  # type: ignore[attr-defined]
+        drv.link.close()
     assert len(fixes) >= 12 and drv.stats.dead_zone == 0 and drv.decoder.stats.dropped_bytes == 0
     assert [round(f.t, 6) for f in fixes] == [round(0.1 * (i + 1), 6) for i in range(len(fixes))]
     for f in fixes:  # on the circle of radius 0.5 m about (2.5, 3.0), heading along it

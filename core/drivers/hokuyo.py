@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
-from core.drivers.serialport import ByteLink, open_port
+from core.drivers.serialport import SerialLike, open_port
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
@@ -76,7 +76,7 @@ class HokuyoLaser:
 
     READ_SIZE = 16384
 
-    def __init__(self, link: ByteLink, fov: tuple[float, float] = (-math.pi / 2, math.pi / 2), *,
+    def __init__(self, link: SerialLike, fov: tuple[float, float] = (-math.pi / 2, math.pi / 2), *,
                  cluster: int = 1, reply_reads: int = 200) -> None:
         self.link = link
         self.fov = fov
@@ -93,7 +93,7 @@ class HokuyoLaser:
 
     @classmethod
     def from_config(cls, config: LaserConfig,
-                    opener: Callable[..., ByteLink] = open_port) -> HokuyoLaser:
+                    opener: Callable[..., SerialLike] = open_port) -> HokuyoLaser:
         link = opener(config.port, config.baudrate, key="laser.port", timeout=config.read_timeout)
         return cls(link, config.fov, cluster=config.cluster, reply_reads=config.reply_reads)
 

@@ -7,11 +7,14 @@ from typing import Protocol
 import serial
 
 
-class ByteLink(Protocol):
-    """What a driver needs of an opened port: pyserial's read (bounded by its timeout) and write."""
+class SerialLike(Protocol):
+    """What a driver needs of its port: pyserial's Serial and every serial_for_url port provide it."""
 
+    @property
+    def in_waiting(self) -> int: ...
     def read(self, size: int = 1) -> bytes: ...
     def write(self, data: bytes, /) -> int | None: ...
+    def close(self) -> None: ...
 
 
 class PortError(OSError):
@@ -28,3 +31,12 @@ def open_port(url: str, baudrate: int, *, key: str = "port", timeout: float = 0.
     except (serial.SerialException, ValueError) as exc:
         raise PortError(f"{key} = {url!r}: cannot open: {exc}") from exc
     return port
+
+
+def read_some(port: SerialLike) -> bytes | None:
+    """What the port holds now, else waits up to its timeout for a byte; None if the port failed
+    (unplugged USB adapter, closed pty), so a driver's read loop can count it instead of raising."""
+    try:
+        return port.read(max(1, port.in_waiting))
+    except (serial.SerialException, OSError):
+        return None

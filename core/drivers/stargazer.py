@@ -18,7 +18,7 @@ from pathlib import Path
 from core.config import ConfigError, Section
 from core.description import RobotDescription, wrap_pi
 from core.description import load as load_description
-from core.drivers.serialport import ByteLink, open_port
+from core.drivers.serialport import SerialLike, open_port
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose
 
@@ -116,8 +116,8 @@ class StarGazerDriver:
     READ_SIZE = 4096
     ACK_READS = 4  # reads to wait for CalcStop's acknowledgement before sending it again
 
-    def __init__(self, link: ByteLink, landmarks: LandmarkMap, mount_xy: tuple[float, float] = (0.0, 0.0), *,
-                 mark_type: str = "HLD1L", byte_gap: float = 0.05, calc_stop_tries: int = 10,
+    def __init__(self, link: SerialLike, landmarks: LandmarkMap,
+                 mount_xy: tuple[float, float] = (0.0, 0.0), *, mark_type: str = "HLD1L", byte_gap: float = 0.05, calc_stop_tries: int = 10,
                  reply_reads: int = 100, sleep: Callable[[float], None] = time.sleep) -> None:
         self.link = link
         self.landmarks = landmarks
@@ -134,7 +134,7 @@ class StarGazerDriver:
 
     @classmethod
     def from_config(cls, config: StarGazerConfig,
-                    opener: Callable[..., ByteLink] = open_port) -> StarGazerDriver:
+                    opener: Callable[..., SerialLike] = open_port) -> StarGazerDriver:
         link = opener(config.port, config.baudrate, key="stargazer.port", timeout=config.read_timeout)
         return cls(link, config.landmarks, config.mount_xy, mark_type=config.mark_type,
                    byte_gap=config.byte_gap, calc_stop_tries=config.calc_stop_tries,
