@@ -118,7 +118,8 @@ class StarGazerDriver:
 
     def __init__(self, link: SerialLike, landmarks: LandmarkMap,
                  mount_xy: tuple[float, float] = (0.0, 0.0), *, mark_type: str = "HLD1L",
-                 byte_gap: float = 0.05, calc_stop_tries: int = 10, reply_reads: int = 100, sleep: Callable[[float], None] = time.sleep) -> None:
+                 byte_gap: float = 0.05, calc_stop_tries: int = 10, reply_reads: int = 100,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
         self.link = link
         self.landmarks = landmarks
         self.mount_xy = mount_xy
