@@ -5,12 +5,12 @@ shared: quote medians, and expect noise."""
 from __future__ import annotations
 
 import os
-import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from timing import median_ms
 
 from core.drivers.kinect import KinectConfig, KinectDriver
 from firmware_emulators.kinect import DepthTruth, KinectEmulator, sense
@@ -18,15 +18,6 @@ from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
 from hil.unix_socket import UnixSocketServer
-
-
-def median_ms(fn, n: int = 20) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e3
 
 
 def ramp(t: float, mode: Mode) -> DepthTruth:

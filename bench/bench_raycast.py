@@ -4,12 +4,10 @@ on the same lab scene, in the same process. Prints medians (ms) and ratios."""
 from __future__ import annotations
 
 import math
-import statistics
-import time
-from collections.abc import Callable
 
 import numpy as np
 import pybullet as pb
+from timing import median_ms
 
 from pybullet_world.raycast import Intrinsics, Scene, planar_directions
 
@@ -18,16 +16,6 @@ ROOM_CENTRE, ROOM_HALF = [2.5, 3.0, 1.25], [3.5, 3.5, 1.25]
 USER = [(0.20, 1.0, z) for z in np.linspace(0.1, 1.6, 12)]  # a column of spheres standing in for a user
 CAM_T = np.array([1.0, 1.0, 1.05])
 CAM_R = np.array([[0.0, -0.173648178, -0.984807753], [1.0, 0.0, 0.0], [0.0, -0.984807753, 0.173648178]])
-
-
-def median_ms(fn: Callable[[], object], n: int) -> float:
-    fn()
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) * 1e3
 
 
 def analytic_scene() -> Scene:
