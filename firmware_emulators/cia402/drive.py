@@ -1,0 +1,270 @@
+"""One CiA 402 wheel drive on CAN: NMT, SDO, PDOs, SYNC, EMCY, the power state machine and the motor.
+
+Stepped by the harness: `step(t, rx)` takes the frames the bus delivered and returns those the node
+sends; the motor runs in fixed 1 ms ticks between them. Units: velocities in encoder increments/s,
+accelerations in increments/s^2, torque/current in thousandths of the rated value (see the EDS).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from core.protocols import canopen as co
+from firmware_emulators.can_device import CanFrame
+from firmware_emulators.cia402.motor import TICK, MotorModel, MotorParams
+from firmware_emulators.cia402.nmt import NmtSlave
+from firmware_emulators.cia402.od import EDS_PATH, AccessError, ObjectStore
+from firmware_emulators.cia402.pdo import Pdo
+from firmware_emulators.cia402.power import PowerStateMachine, State
+from firmware_emulators.cia402.sdo import SdoServer
+
+PV, CSV = 3, 9
+FOLLOWING_ERROR = 0x8611  # EMCY / 0x603F codes (CiA 402): position/velocity following error
+OVER_CURRENT = 0x2310  # continuous over-current
+STOPPED_BELOW = 0.5  # motor rad/s under which a stop ramp counts as finished
+
+
+@dataclass(frozen=True)
+class WheelTruth:
+    """What the drive gives the world: wheel speed (rad/s), the torque it applies (N m), angle (rad)."""
+
+    speed: float
+    torque: float
+    angle: float
+
+
+class Cia402Drive:
+    def __init__(self, node_id: int, params: MotorParams | None = None, *, eds: str | Path = EDS_PATH,
+                 boot_delay: float = 0.05) -> None:
+        if not 1 <= node_id <= 127:
+            raise ValueError(f"node id {node_id} is not 1..127")
+        self.node_id = node_id
+        self.params = params or MotorParams()
+        self.motor = MotorModel(self.params)
+        self.store = ObjectStore(node_id, eds)
+        self.nmt = NmtSlave(boot_delay)
+        self.sdo = SdoServer(self.store)
+        self.rpdos = [Pdo(self.store, 0x1400 + n, 0x1600 + n) for n in range(4)]
+        self.tpdos = [Pdo(self.store, 0x1800 + n, 0x1A00 + n) for n in range(4)]
+        self.power = PowerStateMachine()
+        self._tick_t = 0.0
+        self._out: list[CanFrame] = []
+        self._following_for = 0.0
+        self._limited_for = 0.0
+        self._install_hooks()
+        self.power.initialised()
+
+    def _install_hooks(self) -> None:
+        st = self.store
+        st.on_write[(0x6040, 0)] = lambda cw: self._controlword(int(cw))
+        st.on_write[(0x605A, 0)] = lambda v: setattr(self.power, "quick_stop_option", v)
+        st.on_write[(0x1017, 0)] = lambda v: self.nmt.heartbeat_period_changed(
+            self._tick_t, int(v))
+        supported = st[(0x6502, 0)]
+        st.validators[(0x6060, 0)] = lambda m: (
+            None if isinstance(m, int) and 1 <= m <= 32 and supported >> (m - 1) & 1
+            else co.SdoAbort.VALUE_RANGE)
+
+    # --- the harness interface ------------------------------------------------------------------------
+    def set_truth(self, load_torque: float) -> None:
+        """Torque the world applies to the wheel (N m)."""
+        self.motor.load_torque = load_torque
+
+    def truth(self) -> WheelTruth:
+        return WheelTruth(self.motor.wheel_speed, self.motor.wheel_torque,
+                          self.motor.angle / self.params.gear_ratio)
+
+    def next_event(self) -> float:
+        return self._tick_t + TICK  # the velocity loop never rests
+
+    def step(self, t: float, rx: list[CanFrame]) -> list[CanFrame]:
+        for frame in sorted(rx, key=lambda f: f.t):
+            self._advance(frame.t)
+            self._receive(max(frame.t, self._tick_t), frame)
+        self._advance(t)
+        out, self._out = self._out, []
+        return out
+
+    def inject_fault(self, code: int) -> None:
+        """A fault the model does not produce itself (e.g. a harness fault scenario)."""
+        self._fault(code)
+
+    # --- frames ---------------------------------------------------------------------------------------
+    def _send(self, t: float, frame: tuple[int, bytes]) -> None:
+        self._out.append(CanFrame(t, frame[0], frame[1]))
+
+    def _receive(self, t: float, f: CanFrame) -> None:
+        state = self.nmt.state
+        if state is None:
+            return  # booting: the controller is not on the bus yet
+        if f.can_id == co.NMT_ID:
+            decoded = co.decode_nmt(f.data)
+            if decoded is not None and decoded[1] in (0, self.node_id):
+                self._nmt(t, decoded[0])
+            return
+        if state is co.NmtState.STOPPED:
+            return
+        if f.can_id == co.SDO_RX_BASE + self.node_id:
+            reply = self.sdo.handle(t, f.data)
+            if reply is not None:
+                self._send(t, (co.SDO_TX_BASE + self.node_id, reply))
+        elif f.can_id == self.store[(0x1005, 0)] & 0x7FF:
+            self._sync(t)
+        elif state is co.NmtState.OPERATIONAL:
+            for pdo in self.rpdos:
+                if pdo.valid and f.can_id == pdo.cob_id:
+                    if pdo.trans_type <= 240:
+                        pdo.pending = f.data
+                    else:
+                        self._apply_rpdo(pdo, f.data)
+
+    def _apply_rpdo(self, pdo: Pdo, data: bytes) -> None:
+        with contextlib.suppress(AccessError):  # an out-of-range value is not applied (as by SDO)
+            pdo.unpack(data)
+
+    def _sync(self, t: float) -> None:
+        if self.nmt.state is not co.NmtState.OPERATIONAL:
+            return
+        for pdo in self.rpdos:
+            if pdo.pending is not None and pdo.valid:
+                self._apply_rpdo(pdo, pdo.pending)
+            pdo.pending = None
+        self._publish()
+        for pdo in self.tpdos:
+            if pdo.valid and pdo.on_sync():
+                data = pdo.pack()
+                pdo.sent(t, data)
+                self._send(t, (pdo.cob_id, data))
+
+    def _nmt(self, t: float, cmd: co.NmtCommand) -> None:
+        reset = self.nmt.command(t, cmd)
+        if reset == "node":
+            self.store.reset(0x0000, 0xFFFF)
+            self.power = PowerStateMachine()
+            self.power.initialised()
+        elif reset == "communication":
+            self.store.reset(0x1000, 0x1FFF)
+        if reset:
+            for pdo in (*self.rpdos, *self.tpdos):
+                pdo.pending, pdo.last_sent, pdo.sync_count = None, None, 0
+
+    # --- CiA 402 --------------------------------------------------------------------------------------
+    def _controlword(self, cw: int) -> None:
+        was = self.power.state
+        self.power.controlword(cw)
+        if was is State.FAULT and self.power.state is State.SWITCH_ON_DISABLED:
+            self.store[(0x603F, 0)] = 0
+            self.store[(0x1001, 0)] = 0
+            self._following_for = self._limited_for = 0.0
+            self._send(self._tick_t, co.emcy(self.node_id, 0x0000, 0))  # error reset
+        if self.power.state is State.OPERATION_ENABLED and was is not State.OPERATION_ENABLED:
+            self.motor.demand = self.motor.omega  # ramps start from the present speed
+        self._publish()
+
+    def _fault(self, code: int) -> None:
+        if self.power.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+            return
+        register = 0x01 | (0x02 if code >> 12 == 2 else 0x20)  # generic + current / profile-specific
+        self.store[(0x603F, 0)] = code
+        self.store[(0x1001, 0)] = register
+        self.power.fault()
+        if self.nmt.state in (co.NmtState.PRE_OPERATIONAL, co.NmtState.OPERATIONAL):
+            self._send(self._tick_t, co.emcy(self.node_id, code, register))
+
+    def _ramp(self, target: float, accel: float) -> float:
+        d = self.motor.demand
+        step = accel * TICK
+        return min(target, d + step) if target > d else max(target, d - step)
+
+    def _tick(self) -> None:
+        st, p, m = self.store, self.params, self.motor
+        cpr = p.counts_per_rad
+        max_speed = st[(0x6080, 0)] * 2 * math.pi / 60
+        target = max(-max_speed, min(max_speed, st[(0x60FF, 0)] / cpr))
+        mode = st[(0x6060, 0)]
+        s = self.power.state
+        if s is State.OPERATION_ENABLED:
+            if mode == CSV:
+                demand = target
+            elif mode == PV:
+                accel = st[(0x6083, 0)] if abs(target) > abs(m.demand) else st[(0x6084, 0)]
+                demand = self._ramp(target, accel / cpr)
+            else:
+                demand = m.demand
+        elif s in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
+            option = st[(0x605A, 0)] if s is State.QUICK_STOP_ACTIVE else st[(0x605E, 0)]
+            ramp = {1: 0x6084, 5: 0x6084, 2: 0x6085, 6: 0x6085}.get(option)  # others: at the torque limit
+            decel = None if ramp is None else st[(ramp, 0)]
+            if s is State.FAULT_REACTION_ACTIVE and option == 0:
+                self.power.update(stopped=True)  # disable drive function: no ramp
+            demand = 0.0 if decel is None else self._ramp(0.0, decel / cpr)
+        else:
+            demand = 0.0
+        limit = min(st[(0x6072, 0)], st[(0x6073, 0)]) / 1000.0 * p.rated_torque
+        m.step(self.power.power_on, demand, min(limit, p.peak_torque))
+        if self.power.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
+            self.power.update(stopped=demand == 0.0 and abs(m.omega) < STOPPED_BELOW)
+        self._check_faults(target)
+        self._publish()
+
+    def _check_faults(self, target: float) -> None:
+        st, m = self.store, self.motor
+        if self.power.state is not State.OPERATION_ENABLED:
+            self._following_for = self._limited_for = 0.0
+            return
+        window = st[(0x2001, 0)] / self.params.counts_per_rad
+        self._following_for = self._following_for + TICK if abs(m.demand - m.omega) > window else 0.0
+        self._limited_for = self._limited_for + TICK if m.limited else 0.0
+        if self._limited_for * 1000 > st[(0x2003, 0)]:
+            self._fault(OVER_CURRENT)
+        elif self._following_for * 1000 > st[(0x2002, 0)]:
+            self._fault(FOLLOWING_ERROR)
+
+    def _publish(self) -> None:
+        """The live objects, as the master reads them by SDO or PDO."""
+        st, m, p = self.store, self.motor, self.params
+        s = self.power.state
+        sw = self.power.statusword() | 0x0200  # remote: controlled over the bus
+        velocity = round(m.omega * p.counts_per_rad)
+        target = st[(0x60FF, 0)]
+        mode = st[(0x6060, 0)]
+        if s is State.OPERATION_ENABLED:
+            window = st[(0x2001, 0)]
+            if mode == PV and abs(velocity - target) <= window:
+                sw |= 0x0400  # target reached
+            if mode == PV and abs(m.omega) < STOPPED_BELOW:
+                sw |= 0x1000  # speed = 0
+            if mode == CSV:
+                sw |= 0x1000  # drive follows the command value
+                if self._following_for > 0:
+                    sw |= 0x2000  # following error
+        elif s is State.QUICK_STOP_ACTIVE and abs(m.omega) < STOPPED_BELOW:
+            sw |= 0x0400
+        if m.limited:
+            sw |= 0x0800  # internal limit active
+        st[(0x6041, 0)] = sw
+        st[(0x6061, 0)] = mode
+        st[(0x606C, 0)] = max(-2**31, min(2**31 - 1, velocity))
+        st[(0x6064, 0)] = (round(m.angle * p.counts_per_rad) + 2**31) % 2**32 - 2**31
+        st[(0x6077, 0)] = max(-32768, min(32767, round(m.torque / p.rated_torque * 1000)))
+        st[(0x6078, 0)] = max(-32768, min(32767, round(m.current / p.rated_current * 1000)))
+
+    def _advance(self, to: float) -> None:
+        while self._tick_t + TICK <= to + 1e-12:
+            self._tick_t += TICK
+            t = self._tick_t
+            self._tick()
+            for state in self.nmt.poll(t, self.store[(0x1017, 0)]):
+                self._send(t, co.heartbeat(self.node_id, state))
+            poll = self.sdo.poll(t)
+            if poll is not None:
+                self._send(t, (co.SDO_TX_BASE + self.node_id, poll))
+            if self.nmt.state is co.NmtState.OPERATIONAL:
+                for pdo in self.tpdos:
+                    if pdo.valid and pdo.on_tick(t):
+                        data = pdo.pack()
+                        pdo.sent(t, data)
+                        self._send(t, (pdo.cob_id, data))

@@ -1,0 +1,453 @@
+"""A virtual CAN bus for machines without kernel CAN: a hub speaking the socketcand protocol.
+
+Every participant is an ordinary python-can client (`interface="socketcand"`) on 127.0.0.1. The hub
+relays each frame to every other client in the order the bus carries them, models bus time (each frame
+gets the start/end of its wire time at the configured bitrate; frames waiting for the bus are
+arbitrated by ID), records every frame through `FrameRecorder`s and offers fault hooks.
+
+Decision: frames are relayed as soon as the bus model has placed them, not paced by the wall clock; the
+timestamp a receiver sees is the bus time at the end of the frame (when a real controller stamps it).
+If the offered load exceeds the bitrate, bus time runs ahead of the hub clock (`stats.max_backlog`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import heapq
+import itertools
+import selectors
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from hil.canwire import wire_time
+
+# A client joining may coalesce our "< ok >" with the first frames in one recv(), which python-can's
+# handshake rejects; frames for a client are held (not lost) this long after its rawmode "< ok >".
+JOIN_HOLD = 0.05
+SEND_TIMEOUT = 2.0  # a client that reads nothing for this long is disconnected rather than stall the bus
+
+
+class Fate(enum.Enum):
+    RELAYED = "relayed"
+    DROPPED = "dropped"  # a fault hook removed it: nobody saw it
+    CORRUPTED = "corrupted"  # receivers saw an error frame instead (CRC error), never wrong data
+    BUS_OFF = "bus-off"  # sent by a node that is bus-off: it never reached the wire
+
+
+class NodeState(enum.Enum):
+    ERROR_ACTIVE = "error-active"
+    ERROR_PASSIVE = "error-passive"  # still sends, but waits 8 more bit times after each frame
+    BUS_OFF = "bus-off"  # neither sends nor receives
+
+
+@dataclass(frozen=True)
+class BusFrame:
+    """One frame as the bus saw it. Times are seconds on the hub's clock (bus time)."""
+
+    seq: int
+    sender: int  # client number, in order of connection (0 = the hub itself)
+    can_id: int
+    extended: bool
+    data: bytes
+    arrival: float  # when the hub received it from the sender
+    start: float  # start of frame on the wire
+    end: float  # end of frame (receivers' timestamp)
+    fate: Fate
+    error: bool = False  # an error frame (injected, or what a corrupted frame became)
+
+
+class FrameRecorder(Protocol):
+    def record(self, frame: BusFrame) -> None: ...
+
+
+@dataclass
+class MemoryRecorder:
+    """Keeps every frame in a list (tests, benches)."""
+
+    frames: list[BusFrame] = field(default_factory=list)
+
+    def record(self, frame: BusFrame) -> None:
+        self.frames.append(frame)
+
+
+class Drop:
+    """Fault: the frame vanishes."""
+
+
+class Corrupt:
+    """Fault: a CRC error; receivers get an error frame, the sender's frame is lost."""
+
+
+@dataclass(frozen=True)
+class Delay:
+    """Fault: the frame enters arbitration `seconds` later than it was sent."""
+
+    seconds: float
+
+
+Fault = Drop | Corrupt | Delay
+
+
+@dataclass
+class FaultRule:
+    match: Callable[[int, int, bytes], bool]  # (sender, can_id, data) -> applies?
+    fault: Fault
+    remaining: int | None  # None = forever
+
+    def take(self, sender: int, can_id: int, data: bytes) -> Fault | None:
+        if self.remaining == 0 or not self.match(sender, can_id, data):
+            return None
+        if self.remaining is not None:
+            self.remaining -= 1
+        return self.fault
+
+
+@dataclass
+class HubStats:
+    clients: int = 0
+    received: int = 0
+    relayed: int = 0
+    dropped: int = 0
+    corrupted: int = 0
+    bus_off_discarded: int = 0
+    malformed: int = 0  # unparseable client commands (skipped, the connection stays)
+    max_backlog: float = 0.0  # how far bus time ran ahead of the hub clock (s)
+
+
+@dataclass(order=True)
+class _Pending:
+    ready: float
+    order: int
+    sender: int = field(compare=False)
+    can_id: int = field(compare=False)
+    extended: bool = field(compare=False)
+    data: bytes = field(compare=False)
+    arrival: float = field(compare=False)
+    corrupt: bool = field(compare=False, default=False)
+
+
+class _Client:
+    def __init__(self, number: int, sock: socket.socket) -> None:
+        self.number = number
+        self.sock = sock
+        self.rx = bytearray()
+        self.out: list[str] = []
+        self.raw = False
+        self.hold_until = 0.0
+        self.state = NodeState.ERROR_ACTIVE
+        self.ids_sent: set[int] = set()
+
+
+def _parse_send(body: str) -> tuple[int, bool, bytes]:
+    """`send ID DLC B0 B1 ...` (hex) -> (id, extended, data). Raises ValueError if malformed."""
+    parts = body.split()
+    if len(parts) < 3 or parts[0] != "send":
+        raise ValueError(body)
+    ident, dlc = parts[1], int(parts[2], 16)
+    data = bytes(int(b, 16) for b in parts[3:])
+    if len(data) != dlc or dlc > 8:
+        raise ValueError(body)
+    can_id = int(ident, 16)
+    extended = len(ident) > 3
+    if can_id > (0x1FFFFFFF if extended else 0x7FF):
+        raise ValueError(body)
+    return can_id, extended, data
+
+
+class CanHub:
+    """The hub. `start()` runs it on a thread; `port` is where clients connect (127.0.0.1 only)."""
+
+    def __init__(self, port: int = 0, *, bitrate: int = 1_000_000, channel: str = "can0",
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.bitrate = bitrate
+        self.channel = channel
+        self._clock = clock
+        self._listener = socket.create_server(("127.0.0.1", port))
+        self._listener.setblocking(False)
+        self.port: int = self._listener.getsockname()[1]
+        self.stats = HubStats()
+        self.recorders: list[FrameRecorder] = []
+        self._faults: list[FaultRule] = []
+        self._clients: dict[int, _Client] = {}
+        self._numbers = itertools.count(1)
+        self._seq = itertools.count()
+        self._order = itertools.count()
+        self._pending: list[_Pending] = []  # heap by ready time
+        self._bus_free = 0.0
+        self._lock = threading.Lock()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._sel = selectors.DefaultSelector()
+        self._sel.register(self._listener, selectors.EVENT_READ, None)
+        self._sel.register(self._wake_r, selectors.EVENT_READ, None)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t0 = clock()
+
+    # -- control (thread-safe) ---------------------------------------------------------------------------
+    def now(self) -> float:
+        return self._clock() - self._t0
+
+    def add_recorder(self, recorder: FrameRecorder) -> None:
+        with self._lock:
+            self.recorders.append(recorder)
+
+    def add_fault(self, fault: Fault, match: Callable[[int, int, bytes], bool] | None = None,
+                  count: int | None = 1) -> FaultRule:
+        """Apply `fault` to the next `count` frames (None: all) for which `match(sender, id, data)`."""
+        rule = FaultRule(match or (lambda *_: True), fault, count)
+        with self._lock:
+            self._faults.append(rule)
+        return rule
+
+    def clear_faults(self) -> None:
+        with self._lock:
+            self._faults.clear()
+
+    def client_sending(self, can_id: int) -> int | None:
+        """The client that has sent frames with this ID (a node is found by its COB-IDs)."""
+        with self._lock:
+            for c in self._clients.values():
+                if can_id in c.ids_sent:
+                    return c.number
+        return None
+
+    def set_node_state(self, client: int, state: NodeState) -> None:
+        """Put a node in error-passive or bus-off (or back to error-active); it is told by an error frame."""
+        with self._lock:
+            c = self._clients[client]
+            c.state = state
+            if state is not NodeState.ERROR_ACTIVE:
+                c.out.append(self._error_text(self.now()))
+        self._wake()
+
+    def error_frame(self) -> None:
+        """Inject an error frame on the bus (every client sees it)."""
+        with self._lock:
+            t = max(self.now(), self._bus_free)
+            end = t + 14 / self.bitrate  # 6 dominant flag bits + 8 delimiter bits
+            self._bus_free = end
+            text = self._error_text(end)
+            for c in self._clients.values():
+                if c.state is not NodeState.BUS_OFF:
+                    c.out.append(text)
+            self._record(BusFrame(next(self._seq), 0, 0, False, b"", t, t, end, Fate.RELAYED, True))
+        self._wake()
+
+    # -- lifecycle ---------------------------------------------------------------------------------------
+    def start(self) -> CanHub:
+        self._thread = threading.Thread(target=self.serve, name=f"canhub:{self.port}", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake()
+        if self._thread is not None:
+            self._thread.join(5)
+        for c in list(self._clients.values()):
+            c.sock.close()
+        self._listener.close()
+        self._wake_r.close()
+        self._wake_w.close()
+        self._sel.close()
+
+    def __enter__(self) -> CanHub:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _wake(self) -> None:
+        with contextlib.suppress(OSError):
+            self._wake_w.send(b"x")
+
+    # -- the loop ----------------------------------------------------------------------------------------
+    def serve(self) -> None:
+        while not self._stop.is_set():
+            timeout = None
+            with self._lock:
+                if self._pending:
+                    timeout = max(0.0, self._pending[0].ready - self.now())
+                held = [c.hold_until for c in self._clients.values() if c.out and c.hold_until]
+                if held:
+                    wait = max(0.0, min(held) - self.now())
+                    timeout = wait if timeout is None else min(timeout, wait)
+            for key, _ in self._sel.select(timeout):
+                if key.fileobj is self._listener:
+                    self._accept()
+                elif key.fileobj is self._wake_r:
+                    with contextlib.suppress(BlockingIOError):
+                        self._wake_r.recv(4096)
+                else:
+                    self._read(key.data)
+            with self._lock:
+                self._run_bus()
+                self._flush()
+
+    def _accept(self) -> None:
+        try:
+            sock, _ = self._listener.accept()
+        except BlockingIOError:
+            return
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.setblocking(True)
+        with self._lock:
+            c = _Client(next(self._numbers), sock)
+            self._clients[c.number] = c
+            self.stats.clients += 1
+        sock.sendall(b"< hi >")
+        sock.setblocking(False)
+        self._sel.register(sock, selectors.EVENT_READ, c)
+
+    def _drop_client(self, c: _Client) -> None:
+        self._sel.unregister(c.sock)
+        c.sock.close()
+        with self._lock:
+            self._clients.pop(c.number, None)
+
+    def _read(self, c: _Client) -> None:
+        try:
+            chunk = c.sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            chunk = b""
+        if not chunk:
+            self._drop_client(c)
+            return
+        c.rx += chunk
+        now = self.now()
+        with self._lock:
+            while True:
+                start = c.rx.find(b"<")
+                if start < 0:
+                    c.rx.clear()
+                    break
+                end = c.rx.find(b">", start)
+                if end < 0:
+                    del c.rx[:start]
+                    break
+                body = c.rx[start + 1:end].decode("ascii", "replace").strip()
+                del c.rx[:end + 1]
+                self._command(c, body, now)
+
+    def _command(self, c: _Client, body: str, now: float) -> None:
+        if body.startswith("send "):
+            try:
+                can_id, extended, data = _parse_send(body)
+            except ValueError:
+                self.stats.malformed += 1
+                return
+            self.stats.received += 1
+            c.ids_sent.add(can_id)
+            self._submit(c.number, can_id, extended, data, now)
+        elif body.startswith("open "):
+            c.sock.sendall(b"< ok >")
+        elif body == "rawmode":
+            c.sock.sendall(b"< ok >")
+            c.raw = True
+            c.hold_until = now + JOIN_HOLD
+        else:
+            self.stats.malformed += 1
+
+    def _submit(self, sender: int, can_id: int, extended: bool, data: bytes, now: float) -> None:
+        state = self._clients[sender].state if sender in self._clients else NodeState.ERROR_ACTIVE
+        if state is NodeState.BUS_OFF:
+            self.stats.bus_off_discarded += 1
+            self._record(BusFrame(next(self._seq), sender, can_id, extended, data, now, now, now,
+                                  Fate.BUS_OFF))
+            return
+        ready, corrupt = now, False
+        for rule in self._faults:
+            fault = rule.take(sender, can_id, data)
+            if isinstance(fault, Drop):
+                self.stats.dropped += 1
+                self._record(BusFrame(next(self._seq), sender, can_id, extended, data, now, now, now,
+                                      Fate.DROPPED))
+                return
+            if isinstance(fault, Delay):
+                ready = now + fault.seconds
+            elif isinstance(fault, Corrupt):
+                corrupt = True  # it still takes its wire time, then fails its CRC
+        heapq.heappush(self._pending, _Pending(ready, next(self._order), sender, can_id, extended, data,
+                                               now, corrupt))
+
+    def _run_bus(self) -> None:
+        """Place every frame that is ready on the bus; ties for a busy bus go to the lowest ID."""
+        now = self.now()
+        while self._pending and self._pending[0].ready <= now:
+            t = max(self._bus_free, self._pending[0].ready)
+            # every frame ready by the time the bus is free competes; only each sender's first
+            # (a controller sends its queue in order)
+            ready: list[_Pending] = []
+            while self._pending and self._pending[0].ready <= min(t, now):
+                ready.append(heapq.heappop(self._pending))
+            heads: dict[int, _Pending] = {}
+            for p in ready:
+                if p.sender not in heads:
+                    heads[p.sender] = p
+            win = min(heads.values(), key=lambda p: (p.can_id, p.order))
+            for p in ready:
+                if p is not win:
+                    heapq.heappush(self._pending, p)
+            self._transmit(win, t)
+
+    def _transmit(self, p: _Pending, start: float) -> None:
+        sender = self._clients.get(p.sender)
+        end = start + wire_time(p.can_id, p.data, self.bitrate, p.extended)
+        if sender is not None and sender.state is NodeState.ERROR_PASSIVE:
+            end += 8 / self.bitrate  # suspend transmission
+        self._bus_free = end
+        self.stats.max_backlog = max(self.stats.max_backlog, end - self.now())
+        corrupted = p.corrupt
+        if corrupted:
+            text = self._error_text(end)
+            self.stats.corrupted += 1
+        else:
+            ident = f"{p.can_id:08X}" if p.extended else f"{p.can_id:03X}"
+            text = f"< frame {ident} {end:.6f} {p.data.hex()} >"
+            self.stats.relayed += 1
+        for c in self._clients.values():
+            if c.raw and c.state is not NodeState.BUS_OFF and (corrupted or c.number != p.sender):
+                c.out.append(text)
+        self._record(BusFrame(next(self._seq), p.sender, p.can_id, p.extended, p.data, p.arrival, start,
+                              end, Fate.CORRUPTED if corrupted else Fate.RELAYED, corrupted))
+
+    def _error_text(self, t: float) -> str:
+        return f"< error 20000000 {t:.6f} >"
+
+    def _flush(self) -> None:
+        now = self.now()
+        for c in list(self._clients.values()):
+            if not c.out or now < c.hold_until:
+                continue
+            c.hold_until = 0.0
+            payload = "".join(c.out).encode("ascii")
+            c.out.clear()
+            try:
+                c.sock.settimeout(SEND_TIMEOUT)
+                c.sock.sendall(payload)
+                c.sock.setblocking(False)
+            except OSError:  # gone, or not reading at all: it leaves the bus
+                self._sel.unregister(c.sock)
+                c.sock.close()
+                self._clients.pop(c.number, None)
+
+    def _record(self, frame: BusFrame) -> None:
+        for r in self.recorders:
+            r.record(frame)
+
+
+def bus_config(port: int, channel: str = "can0") -> dict[str, object]:
+    """python-can options that join the hub on `port`."""
+    return {"interface": "socketcand", "host": "127.0.0.1", "port": port, "channel": channel}
+
+
+__all__ = ["BusFrame", "CanHub", "Corrupt", "Delay", "Drop", "Fate", "FrameRecorder", "MemoryRecorder",
+           "NodeState", "bus_config"]

@@ -1,0 +1,39 @@
+"""`lead-hil can-hub`: the virtual CAN bus (socketcand protocol on 127.0.0.1) until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import threading
+from typing import Any
+
+from hil.canhub import CanHub, bus_config
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("can-hub", help="run the virtual CAN bus (python-can interface 'socketcand')")
+    p.add_argument("--port", type=int, default=0, help="TCP port on 127.0.0.1 (default: any free one)")
+    p.add_argument("--bitrate", type=int, default=1_000_000, help="modelled bus bitrate, bit/s")
+    p.add_argument("--slcan", metavar="LINK", default=None,
+                   help="also attach a USB-CAN adapter emulation (slcan) on a pty, linked at LINK")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with CanHub(args.port, bitrate=args.bitrate) as hub:
+        print(f"CAN hub on 127.0.0.1:{hub.port}", flush=True)
+        print(f"python-can options: {json.dumps(bus_config(hub.port))}", flush=True)
+        if args.slcan:
+            from hil.slcan import SlcanAdapter
+
+            with SlcanAdapter(bus_config(hub.port), link=args.slcan) as adapter:
+                print(f"slcan adapter on {adapter.port.slave_path} (linked as {args.slcan})", flush=True)
+                stop.wait()
+        else:
+            stop.wait()
+        print(f"{hub.stats}", flush=True)
+    return 0
