@@ -1,13 +1,17 @@
-"""Real-time runner: one serial emulator on one byte transport, paced by the wall clock (benches)."""
+"""Real-time runners for benches, paced by the wall clock: a serial emulator on a byte transport, CAN
+emulators on a python-can bus."""
 
 from __future__ import annotations
 
 import select
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+import can
+
+from firmware_emulators.can_device import CanDevice, CanFrame
 from firmware_emulators.serial_device import SerialDevice
 
 
@@ -42,3 +46,32 @@ def run_serial_realtime(
         device.set_truth(truth(now))
         for emission in device.step(now, rx):
             transport.write(emission.data)
+
+
+def run_can_realtime(
+    devices: Sequence[CanDevice],
+    bus: can.BusABC,
+    stop: threading.Event,
+    *,
+    max_wait: float = 0.001,
+    clock: Callable[[], float] = time.monotonic,
+) -> None:
+    """Step CAN `devices` in wall time on a python-can `bus` until `stop` is set.
+
+    Received frames are stamped with this runner's clock (harness time since start): the bus's own
+    timestamps come from another clock (the hub's, an adapter's). Error and remote frames are skipped.
+    """
+    t0 = clock()
+    while not stop.is_set():
+        now = clock() - t0
+        due = min((d.next_event() or now + max_wait) for d in devices)
+        msg = bus.recv(timeout=min(max_wait, max(0.0, due - now)))
+        rx: list[CanFrame] = []
+        while msg is not None:
+            if not (msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id):
+                rx.append(CanFrame(clock() - t0, msg.arbitration_id, bytes(msg.data)))
+            msg = bus.recv(timeout=0.0)
+        now = clock() - t0
+        for device in devices:
+            for frame in device.step(now, rx):
+                bus.send(can.Message(arbitration_id=frame.can_id, data=frame.data, is_extended_id=False))

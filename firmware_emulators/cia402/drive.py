@@ -60,6 +60,7 @@ class Cia402Drive:
     def _install_hooks(self) -> None:
         st = self.store
         st.on_write[(0x6040, 0)] = lambda cw: self._controlword(int(cw))
+        st.on_write[(0x6060, 0)] = lambda _: self._publish()  # 0x6061 follows at once
         st.on_write[(0x605A, 0)] = lambda v: setattr(self.power, "quick_stop_option", v)
         st.on_write[(0x1017, 0)] = lambda v: self.nmt.heartbeat_period_changed(
             self._tick_t, int(v))

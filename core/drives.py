@@ -1,0 +1,181 @@
+"""The two wheel drives of the differential base: v/ω -> wheel velocities -> CSV set-points + SYNC.
+
+The control cycle is the core's: `cycle(t, v, omega)` sends both RPDOs and one SYNC, with `t` the
+core's time (from its sensors' timestamps), which also times the heartbeat consumer. Faults latch a
+quick stop of both drives until `recover()`:
+- a drive silent for longer than `heartbeat_timeout` (core time) -> quick stop both, report;
+- an EMCY from either drive -> quick stop both, report the code; the drive itself is in FAULT;
+- decision: no automatic fault reset. `recover()` (the operator's or controller's decision) resets
+  faults (CiA 402 transition 15) and walks both drives back to OPERATION ENABLED.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import canopen
+
+from core.config import Section
+from core.description import RobotDescription
+from core.drivers.cia402 import ENABLE_OPERATION, QUICK_STOP, Cia402Client, DriveError, Feedback
+
+EMCY_NAMES = {0x2310: "continuous over-current", 0x8611: "following error", 0x0000: "error reset"}
+
+
+@dataclass(frozen=True)
+class WheelGeometry:
+    wheel_radius: float  # m
+    track_width: float  # m, between the wheels' contact points
+    gear_ratio: float  # motor revolutions per wheel revolution
+    encoder_counts: int  # increments per motor revolution
+
+    @classmethod
+    def from_description(cls, d: RobotDescription) -> WheelGeometry:
+        return cls(d.base.wheel_radius, d.base.track_width, d.base.gear_ratio, d.motor.encoder_counts)
+
+    def wheel_speeds(self, v: float, omega: float) -> tuple[float, float]:
+        """(left, right) wheel angular velocities (rad/s) for forward speed v (m/s) and yaw rate ω (rad/s)."""
+        half = self.track_width / 2.0
+        return (v - omega * half) / self.wheel_radius, (v + omega * half) / self.wheel_radius
+
+    def counts_per_s(self, wheel_rad_s: float) -> int:
+        """Motor velocity in encoder increments/s (the drives' velocity unit) for a wheel velocity."""
+        return round(wheel_rad_s * self.gear_ratio * self.encoder_counts / (2.0 * math.pi))
+
+    def wheel_rad_s(self, counts_per_s: int) -> float:
+        return counts_per_s * 2.0 * math.pi / (self.gear_ratio * self.encoder_counts)
+
+
+@dataclass(frozen=True)
+class DriveStatus:
+    ok: bool  # both drives enabled and following set-points
+    fault: str | None  # why the base is stopped (latched until recover())
+    left: Feedback
+    right: Feedback
+    left_speed: float  # wheel rad/s, forward positive
+    right_speed: float
+
+
+class DifferentialDrives:
+    def __init__(self, network: canopen.Network, eds: str | Path, geometry: WheelGeometry, *,
+                 left_node: int = 1, right_node: int = 2, left_sign: int = 1, right_sign: int = -1,
+                 heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2) -> None:
+        """`*_sign`: +1 if the drive's positive direction drives its wheel forward. Decision: the right
+        motor is mounted mirrored (-1), as on most differential bases."""
+        self.network = network
+        self.geometry = geometry
+        self.left = Cia402Client(network, left_node, str(eds))
+        self.right = Cia402Client(network, right_node, str(eds))
+        self.signs = (left_sign, right_sign)
+        self.heartbeat_ms = heartbeat_ms
+        self.heartbeat_timeout = heartbeat_timeout
+        self.fault: str | None = None
+        self._seen: dict[int, tuple[int, float]] = {}  # node -> (heartbeat count, core time it changed)
+
+    @classmethod
+    def from_config(cls, sec: Section, description: RobotDescription) -> DifferentialDrives:
+        """[drives] table: `can` (python-can options: interface, channel, ...), `eds`, node IDs, signs,
+        heartbeat. The bus is whatever python-can opens from those options."""
+        options = bus_options(sec.table("can"))
+        try:
+            bus = can.Bus(**options)
+        except (can.CanError, ValueError, OSError, TypeError) as exc:
+            raise sec.error("can", f"cannot open the CAN bus {options!r}: {exc}") from None
+        network = canopen.Network(bus)
+        network.connect()
+        sign = {"forward": 1, "reverse": -1}
+        drives = cls(network, sec.text("eds"), WheelGeometry.from_description(description),
+                     left_node=sec.integer("left_node", 1, min=1, max=127),
+                     right_node=sec.integer("right_node", 2, min=1, max=127),
+                     left_sign=sign[sec.text("left_direction", "forward", choices=("forward", "reverse"))],
+                     right_sign=sign[sec.text("right_direction", "reverse", choices=("forward", "reverse"))],
+                     heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=65535),
+                     heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001))
+        sec.finish()
+        return drives
+
+    @property
+    def clients(self) -> tuple[Cia402Client, Cia402Client]:
+        return self.left, self.right
+
+    def start(self, t: float) -> None:
+        """Boot-up (after a reset), PDO configuration by SDO, NMT start, both to OPERATION ENABLED."""
+        for c in self.clients:
+            c.reset_and_wait_bootup()
+            c.configure(self.heartbeat_ms)
+        for c in self.clients:
+            c.start()
+            c.enable(reset_fault=False)
+        self._arm(t)
+
+    def _arm(self, t: float) -> None:
+        self.fault = None
+        self._seen = {c.node_id: (c.heartbeats, t) for c in self.clients}
+        for c in self.clients:
+            c.take_emcy()
+
+    def recover(self, t: float) -> None:
+        """Reset faults and enable both drives again (raises DriveError naming a drive that refuses)."""
+        for c in self.clients:
+            c.send_setpoint(0x00, 0)  # the RPDO must not fight the SDO walk (applied at SYNC)
+        self.network.sync.transmit()
+        for c in self.clients:
+            c.enable(reset_fault=True)
+        self._arm(t)
+
+    def _check(self, t: float) -> None:
+        if self.fault is not None:
+            return
+        for c in self.clients:
+            count, since = self._seen[c.node_id]
+            now_count = c.heartbeats
+            if now_count != count:
+                self._seen[c.node_id] = (now_count, t)
+            elif t - since > self.heartbeat_timeout:
+                self.fault = f"drive {c.node_id}: no heartbeat for {t - since:.3f} s"
+                return
+            for code, register in c.take_emcy():
+                if code != 0x0000:
+                    self.fault = (f"drive {c.node_id}: EMCY 0x{code:04X} "
+                                  f"({EMCY_NAMES.get(code, 'unknown')}), error register 0x{register:02X}")
+                    return
+
+    def cycle(self, t: float, v: float, omega: float) -> DriveStatus:
+        """One control cycle at core time t: set-points for (v, ω) (or quick stop), then SYNC."""
+        self._check(t)
+        left_w, right_w = self.geometry.wheel_speeds(v, omega)
+        if self.fault is None:
+            for c, w, s in zip(self.clients, (left_w, right_w), self.signs, strict=True):
+                c.send_setpoint(ENABLE_OPERATION, s * self.geometry.counts_per_s(w))
+            self.network.sync.transmit()
+        else:
+            self.stop()
+        return self.status()
+
+    def status(self) -> DriveStatus:
+        fl, fr = self.left.feedback, self.right.feedback
+        ok = self.fault is None and fl.state == fr.state == "OPERATION ENABLED"
+        g = self.geometry
+        return DriveStatus(ok, self.fault, fl, fr, self.signs[0] * g.wheel_rad_s(fl.velocity),
+                           self.signs[1] * g.wheel_rad_s(fr.velocity))
+
+    def stop(self) -> None:
+        """Quick stop both (they then go to SWITCH ON DISABLED, 0x605A = 2)."""
+        for c in self.clients:
+            c.send_setpoint(QUICK_STOP, 0)
+        self.network.sync.transmit()
+
+    def close(self) -> None:
+        self.network.disconnect()
+
+
+def bus_options(sec: Section) -> dict[str, Any]:
+    """python-can options from a [can] table, as given (interface, channel, bitrate, ...)."""
+    return {k: sec.raw(k) for k in list(sec.keys())}
+
+
+__all__ = ["DifferentialDrives", "DriveError", "DriveStatus", "WheelGeometry", "bus_options"]

@@ -1,0 +1,42 @@
+"""`lead-hil emulate drives`: the two CiA 402 wheel drives on any bus python-can reaches."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+import can
+
+from firmware_emulators.cia402 import Cia402Drive
+from hil.realtime import run_can_realtime
+
+DEVICE = "drives"
+HELP = "CiA 402 wheel drives (CANopen) on a python-can bus"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--can", required=True, metavar="JSON",
+                   help='python-can options, e.g. \'{"interface": "socketcand", "host": "127.0.0.1", '
+                        '"port": 29536, "channel": "can0"}\'')
+    p.add_argument("--nodes", default="1,2", help="CANopen node IDs, comma-separated (default 1,2)")
+    p.add_argument("--boot-delay", type=float, default=0.05, help="s from power-on to the boot-up message")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        options = json.loads(args.can)
+        nodes = [int(n) for n in args.nodes.split(",")]
+        drives = [Cia402Drive(n, boot_delay=args.boot_delay) for n in nodes]
+    except (ValueError, TypeError) as exc:
+        print(f"lead-hil emulate drives: {exc}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with can.Bus(**options) as bus:
+        print(f"CiA 402 drives {','.join(map(str, nodes))} on {bus.channel_info}", flush=True)
+        run_can_realtime(drives, bus, stop)
+    return 0
