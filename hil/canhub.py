@@ -5,9 +5,9 @@ relays each frame to every other client in the order the bus carries them, model
 gets the start/end of its wire time at the configured bitrate; frames waiting for the bus are
 arbitrated by ID), records every frame through `FrameRecorder`s and offers fault hooks.
 
-Decision: frames are relayed as soon as the bus model has placed them, not paced by the wall clock; the
-timestamp a receiver sees is the bus time at the end of the frame (when a real controller stamps it).
-If the offered load exceeds the bitrate, bus time runs ahead of the hub clock (`stats.max_backlog`).
+A frame starts when the modelled bus is free and is relayed then; the timestamp receivers see is the
+end of its wire time (when a real controller stamps it). Offered load beyond the bitrate queues, as on
+a real bus (`stats.max_queue`: the most frames ever waiting).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import selectors
 import socket
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -29,6 +30,9 @@ from hil.canwire import wire_time
 # A client joining may coalesce our "< ok >" with the first frames in one recv(), which python-can's
 # handshake rejects; frames for a client are held (not lost) this long after its rawmode "< ok >".
 JOIN_HOLD = 0.05
+# Frames are started up to this far ahead of the wall clock (what has arrived by now is arbitrated), so
+# the hub need not wake for every frame of a busy bus.
+HORIZON = 0.0005
 SEND_TIMEOUT = 2.0  # a client that reads nothing for this long is disconnected rather than stall the bus
 
 
@@ -116,11 +120,11 @@ class HubStats:
     corrupted: int = 0
     bus_off_discarded: int = 0
     malformed: int = 0  # unparseable client commands (skipped, the connection stays)
-    max_backlog: float = 0.0  # how far bus time ran ahead of the hub clock (s)
+    max_queue: int = 0  # most frames ever waiting for the bus
 
 
 @dataclass(order=True)
-class _Pending:
+class _Pending:  # ordered by (ready, order) for the delay heap
     ready: float
     order: int
     sender: int = field(compare=False)
@@ -177,12 +181,14 @@ class CanHub:
         self._numbers = itertools.count(1)
         self._seq = itertools.count()
         self._order = itertools.count()
-        self._pending: list[_Pending] = []  # heap by ready time
+        self._queues: dict[int, deque[_Pending]] = {}  # per sender, in order: its controller's TX queue
+        self._delayed: list[_Pending] = []  # heap by ready time: frames a Delay fault holds back
+        self._queued = 0
         self._bus_free = 0.0
         self._lock = threading.Lock()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
-        self._sel = selectors.DefaultSelector()
+        self._sel = selectors.SelectSelector()  # microsecond timeouts (epoll rounds to milliseconds)
         self._sel.register(self._listener, selectors.EVENT_READ, None)
         self._sel.register(self._wake_r, selectors.EVENT_READ, None)
         self._stop = threading.Event()
@@ -272,8 +278,11 @@ class CanHub:
         while not self._stop.is_set():
             timeout = None
             with self._lock:
-                if self._pending:
-                    timeout = max(0.0, self._pending[0].ready - self.now())
+                due = [q[0].ready for q in self._queues.values() if q]
+                if self._delayed:
+                    due.append(self._delayed[0].ready)
+                if due:
+                    timeout = max(0.0, min(due) - self.now(), self._bus_free - HORIZON - self.now())
                 held = [c.hold_until for c in self._clients.values() if c.out and c.hold_until]
                 if held:
                     wait = max(0.0, min(held) - self.now())
@@ -375,27 +384,29 @@ class CanHub:
                 ready = now + fault.seconds
             elif isinstance(fault, Corrupt):
                 corrupt = True  # it still takes its wire time, then fails its CRC
-        heapq.heappush(self._pending, _Pending(ready, next(self._order), sender, can_id, extended, data,
-                                               now, corrupt))
+        p = _Pending(ready, next(self._order), sender, can_id, extended, data, now, corrupt)
+        if ready > now:
+            heapq.heappush(self._delayed, p)
+        else:
+            self._queues.setdefault(sender, deque()).append(p)
+        self._queued += 1
+        self.stats.max_queue = max(self.stats.max_queue, self._queued)
 
     def _run_bus(self) -> None:
-        """Place every frame that is ready on the bus; ties for a busy bus go to the lowest ID."""
+        """Start frames while the bus is free: of the senders' oldest frames ready when it became free,
+        the lowest ID wins (a controller sends its own queue in order); the others wait their turn."""
         now = self.now()
-        while self._pending and self._pending[0].ready <= now:
-            t = max(self._bus_free, self._pending[0].ready)
-            # every frame ready by the time the bus is free competes; only each sender's first
-            # (a controller sends its queue in order)
-            ready: list[_Pending] = []
-            while self._pending and self._pending[0].ready <= min(t, now):
-                ready.append(heapq.heappop(self._pending))
-            heads: dict[int, _Pending] = {}
-            for p in ready:
-                if p.sender not in heads:
-                    heads[p.sender] = p
-            win = min(heads.values(), key=lambda p: (p.can_id, p.order))
-            for p in ready:
-                if p is not win:
-                    heapq.heappush(self._pending, p)
+        while self._delayed and self._delayed[0].ready <= now:
+            p = heapq.heappop(self._delayed)
+            self._queues.setdefault(p.sender, deque()).append(p)
+        while self._bus_free <= now + HORIZON:
+            heads = [q[0] for q in self._queues.values() if q]
+            if not heads:
+                return
+            t = max(self._bus_free, min(h.ready for h in heads))
+            win = min((h for h in heads if h.ready <= t), key=lambda h: (h.can_id, h.order))
+            self._queues[win.sender].popleft()
+            self._queued -= 1
             self._transmit(win, t)
 
     def _transmit(self, p: _Pending, start: float) -> None:
@@ -404,7 +415,6 @@ class CanHub:
         if sender is not None and sender.state is NodeState.ERROR_PASSIVE:
             end += 8 / self.bitrate  # suspend transmission
         self._bus_free = end
-        self.stats.max_backlog = max(self.stats.max_backlog, end - self.now())
         corrupted = p.corrupt
         if corrupted:
             text = self._error_text(end)

@@ -149,8 +149,8 @@ def sdo_download_segment_response(toggle: int) -> bytes:
 
 
 def sdo_upload_response(index: int, subindex: int, value: bytes) -> bytes:
-    """Server: expedited upload for up to 4 bytes, else the initiate frame of a segmented upload."""
-    if len(value) <= 4:
+    """Server: expedited upload for 1-4 bytes, else (empty, or longer) a segmented upload's initiate frame."""
+    if 1 <= len(value) <= 4:
         n = len(value)
         return (bytes((0x43 | ((4 - n) << 2),)) + struct.pack("<HB", index, subindex)
                 + value.ljust(4, b"\0"))

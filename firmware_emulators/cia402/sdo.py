@@ -53,7 +53,7 @@ class SdoServer:
         try:
             if req.kind == "upload":
                 value = self.store.read(req.index, req.subindex)
-                if len(value) > 4:
+                if not 1 <= len(value) <= 4:
                     self._t = _Transfer("upload", req.index, req.subindex, bytearray(value), 0, None, t)
                 else:
                     self._t = None
