@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 import re
 import subprocess
@@ -63,7 +64,7 @@ def test_relays_to_every_other_client_with_bus_time(hub: CanHub) -> None:
         for f in rec.frames:
             assert f.fate is Fate.RELAYED
             assert f.end - f.start == pytest.approx(wire_time(f.can_id, f.data, 1_000_000, f.extended))
-        assert all(x.end <= y.start for x, y in zip(rec.frames, rec.frames[1:], strict=False))
+        assert all(x.end <= y.start for x, y in itertools.pairwise(rec.frames))
     finally:
         for bus in (a, b, c):
             bus.shutdown()

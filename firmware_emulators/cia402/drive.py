@@ -25,6 +25,9 @@ PV, CSV = 3, 9
 FOLLOWING_ERROR = 0x8611  # EMCY / 0x603F codes (CiA 402): position/velocity following error
 OVER_CURRENT = 0x2310  # continuous over-current
 STOPPED_BELOW = 0.5  # motor rad/s under which a stop ramp counts as finished
+# Decision (CiA 402 leaves it to the maker): a fault reaction that has not stopped the motor in this
+# long (a load overpowering it) ends by switching the power stage off.
+FAULT_REACTION_TIMEOUT = 1.0
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,7 @@ class Cia402Drive:
         self._out: list[CanFrame] = []
         self._following_for = 0.0
         self._limited_for = 0.0
+        self._reacting_for = 0.0
         self._install_hooks()
         self.power.initialised()
 
@@ -161,7 +165,7 @@ class Cia402Drive:
             self.store[(0x1001, 0)] = 0
             self._following_for = self._limited_for = 0.0
             self._send(self._tick_t, co.emcy(self.node_id, 0x0000, 0))  # error reset
-        if self.power.state is State.OPERATION_ENABLED and was is not State.OPERATION_ENABLED:
+        if self.power.state is not was:
             self.motor.demand = self.motor.omega  # ramps start from the present speed
         self._publish()
 
@@ -172,6 +176,7 @@ class Cia402Drive:
         self.store[(0x603F, 0)] = code
         self.store[(0x1001, 0)] = register
         self.power.fault()
+        self.motor.demand = self.motor.omega  # the fault reaction's ramp starts from the present speed
         if self.nmt.state in (co.NmtState.PRE_OPERATIONAL, co.NmtState.OPERATIONAL):
             self._send(self._tick_t, co.emcy(self.node_id, code, register))
 
@@ -207,7 +212,9 @@ class Cia402Drive:
         limit = min(st[(0x6072, 0)], st[(0x6073, 0)]) / 1000.0 * p.rated_torque
         m.step(self.power.power_on, demand, min(limit, p.peak_torque))
         if self.power.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
-            self.power.update(stopped=demand == 0.0 and abs(m.omega) < STOPPED_BELOW)
+            self._reacting_for = self._reacting_for + TICK if s is State.FAULT_REACTION_ACTIVE else 0.0
+            self.power.update(stopped=(demand == 0.0 and abs(m.omega) < STOPPED_BELOW)
+                              or self._reacting_for > FAULT_REACTION_TIMEOUT)
         self._check_faults(target)
         self._publish()
 
