@@ -81,22 +81,24 @@ class DifferentialDrives:
         """[drives] table: `can` (python-can options: interface, channel, ...), `eds`, node IDs, signs,
         heartbeat. The bus is whatever python-can opens from those options."""
         options = bus_options(sec.table("can"))
+        sign = {"forward": 1, "reverse": -1}
+        directions = ("forward", "reverse")
+        settings: dict[str, Any] = dict(
+            left_node=sec.integer("left_node", 1, min=1, max=127),
+            right_node=sec.integer("right_node", 2, min=1, max=127),
+            left_sign=sign[sec.text("left_direction", "forward", choices=directions)],
+            right_sign=sign[sec.text("right_direction", "reverse", choices=directions)],
+            heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=65535),
+            heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001))
+        eds = sec.text("eds")
+        sec.finish()  # every key checked before the bus is opened
         try:
             bus = can.Bus(**options)
         except (can.CanError, ValueError, OSError, TypeError) as exc:
             raise sec.error("can", f"cannot open the CAN bus {options!r}: {exc}") from None
         network = canopen.Network(bus)
         network.connect()
-        sign = {"forward": 1, "reverse": -1}
-        drives = cls(network, sec.text("eds"), WheelGeometry.from_description(description),
-                     left_node=sec.integer("left_node", 1, min=1, max=127),
-                     right_node=sec.integer("right_node", 2, min=1, max=127),
-                     left_sign=sign[sec.text("left_direction", "forward", choices=("forward", "reverse"))],
-                     right_sign=sign[sec.text("right_direction", "reverse", choices=("forward", "reverse"))],
-                     heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=65535),
-                     heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001))
-        sec.finish()
-        return drives
+        return cls(network, eds, WheelGeometry.from_description(description), **settings)
 
     @property
     def clients(self) -> tuple[Cia402Client, Cia402Client]:

@@ -59,9 +59,10 @@ class Feedback:
 
 class Cia402Client:
     def __init__(self, network: canopen.Network, node_id: int, eds: str, *,
-                 transition_polls: int = 50) -> None:
+                 transition_polls: int = 50, sdo_timeout: float = 0.5) -> None:
         self.node_id = node_id
         self.node: Any = canopen.RemoteNode(node_id, eds)
+        self.node.sdo.RESPONSE_TIMEOUT = sdo_timeout
         network.add_node(self.node)
         self.transition_polls = transition_polls  # SDO reads of 0x6041 before a transition is refused
         self._lock = threading.Lock()
@@ -118,9 +119,23 @@ class Cia402Client:
         if not self._bootup.wait(timeout):
             raise DriveError(f"drive {self.node_id}: no boot-up message within {timeout} s of a reset")
 
+    def check_device_type(self, attempts: int = 3) -> None:
+        """0x1000 must name profile 402. Retried: a node that was still booting when it was reset
+        answers its power-on boot-up first, then boots once more."""
+        for attempt in range(attempts):
+            try:
+                device_type = int(self.node.sdo[0x1000].raw)
+                break
+            except canopen.SdoCommunicationError:
+                if attempt == attempts - 1:
+                    raise DriveError(f"drive {self.node_id}: no SDO answer after boot-up") from None
+        if device_type & 0xFFFF != 402:
+            raise DriveError(f"drive {self.node_id}: 0x1000 = 0x{device_type:08X} is not a CiA 402 device")
+
     def configure(self, heartbeat_ms: int) -> None:
         """Mode CSV, heartbeat producer, and the PDO maps: RPDO1 = controlword + target velocity,
         TPDO1 = statusword + velocity, TPDO2 = position + torque, all on every SYNC; the rest off."""
+        self.check_device_type()
         sdo = self.node.sdo
         sdo[0x1017].raw = heartbeat_ms
         sdo[0x605A].raw = 2  # quick stop on the quick-stop ramp, then SWITCH ON DISABLED
