@@ -150,6 +150,22 @@ def test_pdo_remapping_rules(host: Host) -> None:
     assert host.drive.tpdos[0].entries() == [(0x6064, 0, 32), (0x606C, 0, 32)]
 
 
+def test_golden_pdo_frames(host: Host) -> None:
+    """The default maps (EDS) against CiA 301/402: COB-IDs 0x200/0x180 + node, little-endian objects."""
+    h = host
+    assert [(p.cob_id, p.valid) for p in h.drive.rpdos[:2]] == [(0x203, True), (0x303, False)]
+    assert [(p.cob_id, p.valid) for p in h.drive.tpdos[:3]] == [(0x183, True), (0x283, True), (0x383, False)]
+    h.nmt(co.NmtCommand.START)
+    h.run(h.t + 0.001, [(0x203, bytes.fromhex("0600a08601ff"))])  # shutdown, target 0xFF0186A0 (negative)
+    assert h.drive.store[(0x6040, 0)] == 0x0006 and h.drive.store[(0x60FF, 0)] == 0xFF0186A0 - 2**32
+    h.run(h.t + 0.001, [(0x203, bytes.fromhex("0f00a0860100"))])  # enable operation, 100 000 inc/s
+    assert h.drive.store[(0x60FF, 0)] == 100_000
+    assert h.drive.power.state is State.OPERATION_ENABLED
+    assert h.drive.tpdos[0].pack() == struct.pack("<Hi", h.drive.store[(0x6041, 0)],
+                                                  h.drive.store[(0x606C, 0)])
+    assert h.drive.tpdos[0].pack()[:2] == bytes.fromhex("3702")  # 0x0237: OPERATION ENABLED, voltage, remote
+
+
 def test_sync_driven_pdos(host: Host) -> None:
     h = host
     h.write(0x1400, 2, b"\x01")  # RPDO1 synchronous

@@ -113,24 +113,34 @@ def test_drives_follow_v_omega_and_stop_safely(rig: tuple[CanHub, Core]) -> None
         assert wait_state(core.drives, node, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
 
 
+# drive settings that make the next speed step a fault, and the EMCY it gives
+FAULTS = {
+    "following error": ({0x2001: 100, 0x2002: 1}, "drive 1: EMCY 0x8611 (following error)"),
+    "over-current": ({0x2001: 0xFFFFFFFF, 0x6073: 5, 0x2003: 5}, "drive 1: EMCY 0x2310 (continuous over-current)"),
+}
+
+
 @pytest.mark.slow
-def test_emcy_quick_stops_both_and_recovers(rig: tuple[CanHub, Core]) -> None:
+@pytest.mark.parametrize("fault", FAULTS)
+def test_emcy_quick_stops_both_and_recovers(rig: tuple[CanHub, Core], fault: str) -> None:
     _, core = rig
     core.run(0.2, v=0.3)
-    core.drives.left.node.sdo[0x2001].raw = 100  # an impossible following-error window
-    core.drives.left.node.sdo[0x2002].raw = 1
+    settings, report = FAULTS[fault]
+    for index, value in settings.items():
+        core.drives.left.node.sdo[index].raw = value
     status = core.run(0.3, v=1.0)
     assert not status.ok
-    assert status.fault is not None and "drive 1: EMCY 0x8611 (following error)" in status.fault
+    assert status.fault is not None and report in status.fault
     assert wait_state(core.drives, 1, "FAULT") == "FAULT"
     assert wait_state(core.drives, 2, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"  # quick-stopped
     # a drive that refuses a transition: the error names the state it is in
     with pytest.raises(DriveError, match="drive 1: 'shutdown' refused: expected READY TO SWITCH ON, "
                                          "drive is in FAULT"):
         core.drives.left.command(SHUTDOWN, "READY TO SWITCH ON")
-    with pytest.raises(DriveError, match=r"drive 1: in FAULT .*0x8611.*fault reset not allowed"):
+    with pytest.raises(DriveError, match=r"drive 1: in FAULT \(0x603F = 0x(8611|2310)\); fault reset not allowed"):
         core.drives.left.enable(reset_fault=False)
     core.drives.left.node.sdo[0x2001].raw = 2_000_000
+    core.drives.left.node.sdo[0x6073].raw = 3460
     core.drives.recover(core.t)
     status = core.run(0.3, v=0.3)
     assert status.ok and status.fault is None
