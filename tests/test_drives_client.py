@@ -116,7 +116,8 @@ def test_drives_follow_v_omega_and_stop_safely(rig: tuple[CanHub, Core]) -> None
 # drive settings that make the next speed step a fault, and the EMCY it gives
 FAULTS = {
     "following error": ({0x2001: 100, 0x2002: 1}, "drive 1: EMCY 0x8611 (following error)"),
-    "over-current": ({0x2001: 0xFFFFFFFF, 0x6073: 5, 0x2003: 5}, "drive 1: EMCY 0x2310 (continuous over-current)"),
+    "over-current": ({0x2001: 0xFFFFFFFF, 0x6073: 5, 0x2003: 5},
+                     "drive 1: EMCY 0x2310 (continuous over-current)"),
 }
 
 
@@ -137,7 +138,8 @@ def test_emcy_quick_stops_both_and_recovers(rig: tuple[CanHub, Core], fault: str
     with pytest.raises(DriveError, match="drive 1: 'shutdown' refused: expected READY TO SWITCH ON, "
                                          "drive is in FAULT"):
         core.drives.left.command(SHUTDOWN, "READY TO SWITCH ON")
-    with pytest.raises(DriveError, match=r"drive 1: in FAULT \(0x603F = 0x(8611|2310)\); fault reset not allowed"):
+    with pytest.raises(DriveError,
+                       match=r"drive 1: in FAULT \(0x603F = 0x(8611|2310)\); fault reset not allowed"):
         core.drives.left.enable(reset_fault=False)
     core.drives.left.node.sdo[0x2001].raw = 2_000_000
     core.drives.left.node.sdo[0x6073].raw = 3460
