@@ -109,9 +109,9 @@ def test_pdos_pv_csv_quick_stop_fault_and_reset(node: canopen.BaseNode402) -> No
     node.state = "OPERATION ENABLED"  # transition 16 (option 6)
     assert node.state == "OPERATION ENABLED"
 
+    node.emcy.reset()
     node.sdo[0x2001].raw = 1000  # a following-error window of 1000 increments/s for 2 ms
     node.sdo[0x2002].raw = 2
-    node.emcy.reset()
     rpdo["Target velocity"].raw = 20_000_000
     rpdo.transmit()
     wait_until(lambda: node.emcy.log)
