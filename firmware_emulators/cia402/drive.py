@@ -59,7 +59,17 @@ class Cia402Drive:
         self._limited_for = 0.0
         self._reacting_for = 0.0
         self._install_hooks()
+        self._apply_params()
         self.power.initialised()
+
+    def _apply_params(self) -> None:
+        """The motor's figures in the objects that describe it (the EDS holds the default motor's)."""
+        st, p = self.store, self.params
+        st[(0x6076, 0)] = round(p.rated_torque * 1000)  # mN m
+        st[(0x6075, 0)] = round(p.rated_current * 1000)  # mA
+        st[(0x6080, 0)] = round(p.max_speed_rpm)
+        st[(0x608F, 1)] = p.encoder_counts
+        st[(0x6091, 1)] = round(p.gear_ratio)
 
     def _install_hooks(self) -> None:
         st = self.store
@@ -148,6 +158,7 @@ class Cia402Drive:
         reset = self.nmt.command(t, cmd)
         if reset == "node":
             self.store.reset(0x0000, 0xFFFF)
+            self._apply_params()
             self.power = PowerStateMachine()
             self.power.initialised()
         elif reset == "communication":

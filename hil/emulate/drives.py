@@ -10,7 +10,8 @@ import threading
 
 import can
 
-from firmware_emulators.cia402 import Cia402Drive
+from core import description
+from firmware_emulators.cia402 import Cia402Drive, MotorParams
 from hil.realtime import run_can_realtime
 
 DEVICE = "drives"
@@ -29,7 +30,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         options = json.loads(args.can)
         nodes = [int(n) for n in args.nodes.split(",")]
-        drives = [Cia402Drive(n, boot_delay=args.boot_delay) for n in nodes]
+        d = description.load()
+        params = MotorParams(rated_power=d.motor.rated_power, rated_torque=d.motor.rated_torque,
+                             peak_torque=d.motor.peak_torque, max_speed_rpm=d.motor.max_speed_rpm,
+                             encoder_counts=d.motor.encoder_counts, gear_ratio=d.base.gear_ratio)
+        drives = [Cia402Drive(n, params, boot_delay=args.boot_delay) for n in nodes]
     except (ValueError, TypeError) as exc:
         print(f"lead-hil emulate drives: {exc}", file=sys.stderr)
         return 2
