@@ -227,4 +227,3 @@ def test_through_a_usb_can_adapter_on_a_pty(tmp_path: Path) -> None:
     finally:
         hub.terminate()
         assert hub.wait(10) == 0
-
