@@ -39,7 +39,7 @@ import json, struct, sys, time, threading, logging, can
 logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
 port, me, n, rate, start, peers = (int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]),
                                    float(sys.argv[4]), float(sys.argv[5]), int(sys.argv[6]))
-bus = can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0")
+bus = can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0", tcp_tune=True)
 lat, got = [], 0
 def receive():
     global got

@@ -455,8 +455,10 @@ class CanHub:
 
 
 def bus_config(port: int, channel: str = "can0") -> dict[str, object]:
-    """python-can options that join the hub on `port`."""
-    return {"interface": "socketcand", "host": "127.0.0.1", "port": port, "channel": channel}
+    """python-can options that join the hub on `port`. `tcp_tune` turns Nagle off in the client: without
+    it, the second and third frame of a control cycle wait for the first one's ACK."""
+    return {"interface": "socketcand", "host": "127.0.0.1", "port": port, "channel": channel,
+            "tcp_tune": True}
 
 
 __all__ = ["BusFrame", "CanHub", "Corrupt", "Delay", "Drop", "Fate", "FrameRecorder", "MemoryRecorder",

@@ -87,7 +87,8 @@ def test_a_waiting_frame_with_a_lower_id_wins_arbitration(hub: CanHub) -> None:
 
 SENDER = """
 import sys, time, can
-bus = can.Bus(interface="socketcand", host="127.0.0.1", port=int(sys.argv[1]), channel="can0")
+bus = can.Bus(interface="socketcand", host="127.0.0.1", port=int(sys.argv[1]), channel="can0",
+              tcp_tune=True)
 time.sleep(0.2)
 n, rate = int(sys.argv[2]), float(sys.argv[3])
 t0 = time.perf_counter()
