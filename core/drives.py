@@ -5,6 +5,8 @@ core's time (from its sensors' timestamps), which also times the heartbeat consu
 quick stop of both drives until `recover()`:
 - a drive silent for longer than `heartbeat_timeout` (core time) -> quick stop both, report;
 - an EMCY from either drive -> quick stop both, report the code; the drive itself is in FAULT;
+- no TPDO feedback from a drive for more than `feedback_cycles` cycles (frames lost or corrupted) ->
+  the same;
 - decision: no automatic fault reset. `recover()` (the operator's or controller's decision) resets
   faults (CiA 402 transition 15) and walks both drives back to OPERATION ENABLED.
 """
@@ -63,7 +65,7 @@ class DriveStatus:
 class DifferentialDrives:
     def __init__(self, network: canopen.Network, eds: str | Path, geometry: WheelGeometry, *,
                  left_node: int = 1, right_node: int = 2, left_sign: int = 1, right_sign: int = -1,
-                 heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2) -> None:
+                 heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2, feedback_cycles: int = 5) -> None:
         """`*_sign`: +1 if the drive's positive direction drives its wheel forward. Decision: the right
         motor is mounted mirrored (-1), as on most differential bases."""
         self.network = network
@@ -73,8 +75,10 @@ class DifferentialDrives:
         self.signs = (left_sign, right_sign)
         self.heartbeat_ms = heartbeat_ms
         self.heartbeat_timeout = heartbeat_timeout
+        self.feedback_cycles = feedback_cycles
         self.fault: str | None = None
         self._seen: dict[int, tuple[int, float]] = {}  # node -> (heartbeat count, core time it changed)
+        self._fed: dict[int, tuple[int, int]] = {}  # node -> (TPDO1 count, cycles since it changed)
 
     @classmethod
     def from_config(cls, sec: Section, description: RobotDescription) -> DifferentialDrives:
@@ -89,7 +93,8 @@ class DifferentialDrives:
             left_sign=sign[sec.text("left_direction", "forward", choices=directions)],
             right_sign=sign[sec.text("right_direction", "reverse", choices=directions)],
             heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=65535),
-            heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001))
+            heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001),
+            feedback_cycles=sec.integer("feedback_cycles", 5, min=1))
         eds = sec.text("eds")
         sec.finish()  # every key checked before the bus is opened
         try:
@@ -117,6 +122,7 @@ class DifferentialDrives:
     def _arm(self, t: float) -> None:
         self.fault = None
         self._seen = {c.node_id: (c.heartbeats, t) for c in self.clients}
+        self._fed = {c.node_id: (c.feedback.stamp, 0) for c in self.clients}
         for c in self.clients:
             c.take_emcy()
 
@@ -139,6 +145,12 @@ class DifferentialDrives:
                 self._seen[c.node_id] = (now_count, t)
             elif t - since > self.heartbeat_timeout:
                 self.fault = f"drive {c.node_id}: no heartbeat for {t - since:.3f} s"
+                return
+            stamp, missed = self._fed[c.node_id]
+            missed = 0 if c.feedback.stamp != stamp else missed + 1
+            self._fed[c.node_id] = (c.feedback.stamp, missed)
+            if missed > self.feedback_cycles:
+                self.fault = f"drive {c.node_id}: no TPDO feedback for {missed} cycles"
                 return
             for code, register in c.take_emcy():
                 if code != 0x0000:

@@ -259,3 +259,13 @@ def test_following_error_fault(host: Host) -> None:
     out = h.run(h.t + 0.3)
     assert [f.data[:2] for f in out if f.can_id == 0x80 + NODE] == [b"\x11\x86"]
     assert h.drive.power.state is State.FAULT
+
+
+def test_a_harness_injected_fault_takes_the_fault_path(host: Host) -> None:
+    h = host
+    h.nmt(co.NmtCommand.START)
+    h.enable(9)
+    h.drive.inject_fault(0x5530)  # e.g. an EEPROM fault of a scenario
+    out = h.run(h.t + 0.3)
+    assert [f.data for f in out if f.can_id == 0x80 + NODE] == [co.emcy(NODE, 0x5530, 0x21)[1]]
+    assert h.drive.power.state is State.FAULT and h.u16(0x603F) == 0x5530

@@ -22,7 +22,7 @@ from core.config import ConfigError, Section
 from core.drivers.cia402 import SHUTDOWN, DriveError
 from core.drives import DifferentialDrives, WheelGeometry
 from firmware_emulators.cia402 import EDS_PATH
-from hil.canhub import CanHub, Drop, NodeState, bus_config
+from hil.canhub import CanHub, Corrupt, Drop, NodeState, bus_config
 
 GEOMETRY = WheelGeometry.from_description(description.load())
 CYCLE = 0.02  # the core's control period (50 Hz, robot.toml)
@@ -163,6 +163,20 @@ def test_silent_drive_quick_stops_both(rig: tuple[CanHub, Core]) -> None:
 
 
 @pytest.mark.slow
+def test_corrupted_feedback_quick_stops_both(rig: tuple[CanHub, Core]) -> None:
+    hub, core = rig
+    core.run(0.2, v=0.3)
+    hub.add_fault(Corrupt(), match=lambda _s, can_id, _d: can_id == 0x181, count=None)  # TPDO1 of drive 1
+    status = core.run(0.3, v=0.3)
+    assert status.fault == "drive 1: no TPDO feedback for 6 cycles"
+    assert wait_state(core.drives, 2, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
+    assert wait_state(core.drives, 1, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
+    hub.clear_faults()
+    core.drives.recover(core.t)
+    assert core.run(0.2, v=0.3).ok
+
+
+@pytest.mark.slow
 def test_bus_off_of_the_drives_node_is_a_safe_stop(rig: tuple[CanHub, Core]) -> None:
     hub, core = rig
     core.run(0.2, v=0.3)
@@ -170,7 +184,8 @@ def test_bus_off_of_the_drives_node_is_a_safe_stop(rig: tuple[CanHub, Core]) -> 
     assert node is not None
     hub.set_node_state(node, NodeState.BUS_OFF)
     status = core.run(0.5, v=0.3)
-    assert status.fault is not None and "no heartbeat" in status.fault and not status.ok
+    assert status.fault is not None and not status.ok
+    assert re.match(r"drive [12]: no (heartbeat|TPDO feedback)", status.fault)
     hub.set_node_state(node, NodeState.ERROR_ACTIVE)
     core.run(0.1)  # the drives, back on the bus, receive the quick stop
     assert wait_state(core.drives, 1, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
