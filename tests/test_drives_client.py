@@ -242,3 +242,11 @@ def test_through_a_usb_can_adapter_on_a_pty(tmp_path: Path) -> None:
     finally:
         hub.terminate()
         assert hub.wait(10) == 0
+
+
+@pytest.mark.parametrize(("options", "says"), [("{bad", "Expecting property name"),
+                                               ('{"interface": "nosuch"}', "cannot open the bus")])
+def test_emulator_cli_rejects_bad_bus_options(options: str, says: str) -> None:
+    done = subprocess.run(lead_hil("emulate", "drives", "--can", options), env=project_env(),
+                          capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2 and says in done.stderr and "Traceback" not in done.stderr

@@ -41,7 +41,12 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    with can.Bus(**options) as bus:
+    try:
+        bus = can.Bus(**options)
+    except (can.CanError, ValueError, TypeError, OSError, ImportError) as exc:
+        print(f"lead-hil emulate drives: --can {args.can}: cannot open the bus: {exc}", file=sys.stderr)
+        return 2
+    with bus:
         print(f"CiA 402 drives {','.join(map(str, nodes))} on {bus.channel_info}", flush=True)
         run_can_realtime(drives, bus, stop)
     return 0
