@@ -108,6 +108,12 @@ def test_drives_follow_v_omega_and_stop_safely(rig: tuple[CanHub, Core]) -> None
     assert status.left_speed == pytest.approx(left, rel=0.02)
     assert status.right_speed == pytest.approx(right, rel=0.02)
     assert status.right.velocity < 0 < status.left.velocity  # the right motor is mirrored
+    # TPDO2: position grows with the speed, torque stays far below rated at a steady speed
+    before = status.left.position
+    later = core.run(0.2, v=0.5, omega=0.4)
+    travelled = GEOMETRY.wheel_rad_s(later.left.position - before)  # wheel rad, as counts -> rad
+    assert travelled == pytest.approx(left * 0.2, rel=0.15)
+    assert abs(later.left.torque) < 100  # thousandths of rated
     core.drives.stop()
     for node in (1, 2):
         assert wait_state(core.drives, node, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
