@@ -29,7 +29,8 @@ def test_commands_replies_and_garbage() -> None:
                                    (b"t1231AA\r", b"\a"),  # channel still closed
                                    (b"O\r", b"\r"), (b"S6\r", b"\a"),  # no bitrate change while open
                                    (b"t1232AABB\r", b"z\r"), (b"T01ABCDEF0\r", b"Z\r"),
-                                   (b"t12\r", b"\a"), (b"t800\r", b"\a"), (b"Q\r", b"\a"), (b"F\r", b"F00\r")]:
+                                   (b"t12\r", b"\a"), (b"t800\r", b"\a"), (b"Q\r", b"\a"),
+                                   (b"F\r", b"F00\r")]:
                 host.write(command)
                 assert read_reply(host) == reply, command
             assert adapter.bitrate == 1_000_000 and adapter.bad_commands == 5
