@@ -166,10 +166,9 @@ def _parse_send(body: str) -> tuple[int, bool, bytes]:
 class CanHub:
     """The hub. `start()` runs it on a thread; `port` is where clients connect (127.0.0.1 only)."""
 
-    def __init__(self, port: int = 0, *, bitrate: int = 1_000_000, channel: str = "can0",
+    def __init__(self, port: int = 0, *, bitrate: int = 1_000_000,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.bitrate = bitrate
-        self.channel = channel
         self._clock = clock
         self._listener = socket.create_server(("127.0.0.1", port))
         self._listener.setblocking(False)
@@ -185,7 +184,7 @@ class CanHub:
         self._delayed: list[_Pending] = []  # heap by ready time: frames a Delay fault holds back
         self._queued = 0
         self._bus_free = 0.0
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
         self._sel = selectors.SelectSelector()  # microsecond timeouts (epoll rounds to milliseconds)
@@ -445,9 +444,7 @@ class CanHub:
                 c.sock.sendall(payload)
                 c.sock.setblocking(False)
             except OSError:  # gone, or not reading at all: it leaves the bus
-                self._sel.unregister(c.sock)
-                c.sock.close()
-                self._clients.pop(c.number, None)
+                self._drop_client(c)
 
     def _record(self, frame: BusFrame) -> None:
         for r in self.recorders:

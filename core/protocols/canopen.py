@@ -91,7 +91,8 @@ def decode_emcy(data: bytes) -> tuple[int, int, bytes] | None:
 class SdoRequest:
     """A client's SDO frame, decoded. `kind` is one of the CiA 301 client command specifiers."""
 
-    kind: str  # "download", "download-segment", "upload", "upload-segment", "abort", "unsupported"
+    kind: str  # download, download-start (segmented), download-segment, upload, upload-segment, abort,
+    #            unsupported
     index: int = 0
     subindex: int = 0
     data: bytes = b""  # expedited download payload, or a segment's payload
