@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 import struct
+from collections.abc import Sequence
 
 import pytest
 
@@ -24,7 +25,7 @@ class Host:
         self.t = 0.0
         self.seen: list[CanFrame] = []
 
-    def run(self, until: float, frames: list[tuple[int, bytes]] = ()) -> list[CanFrame]:  # type: ignore[assignment]
+    def run(self, until: float, frames: Sequence[tuple[int, bytes]] = ()) -> list[CanFrame]:
         rx = [CanFrame(self.t, i, d) for i, d in frames]
         out = self.drive.step(until, rx)
         self.t = until

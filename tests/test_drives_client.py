@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from core import description
 from core.config import ConfigError, Section
 from core.drivers.cia402 import SHUTDOWN, DriveError
-from core.drives import DifferentialDrives, WheelGeometry
+from core.drives import DifferentialDrives, DriveStatus, WheelGeometry
 from firmware_emulators.cia402 import EDS_PATH
 from hil.canhub import CanHub, Corrupt, Drop, NodeState, bus_config
 
@@ -57,7 +57,7 @@ class Core:
         self.drives = drives
         self.t = 0.0
 
-    def run(self, seconds: float, v: float = 0.0, omega: float = 0.0):  # type: ignore[no-untyped-def]
+    def run(self, seconds: float, v: float = 0.0, omega: float = 0.0) -> DriveStatus:
         status = self.drives.status()
         for _ in range(round(seconds / CYCLE)):
             self.t += CYCLE
@@ -108,11 +108,19 @@ def test_drives_follow_v_omega_and_stop_safely(rig: tuple[CanHub, Core]) -> None
     assert status.left_speed == pytest.approx(left, rel=0.02)
     assert status.right_speed == pytest.approx(right, rel=0.02)
     assert status.right.velocity < 0 < status.left.velocity  # the right motor is mirrored
-    # TPDO2: position grows with the speed, torque stays far below rated at a steady speed
-    before = status.left.position
-    later = core.run(0.2, v=0.5, omega=0.4)
-    travelled = GEOMETRY.wheel_rad_s(later.left.position - before)  # wheel rad, as counts -> rad
-    assert travelled == pytest.approx(left * 0.2, rel=0.15)
+
+    # TPDO2, sampled at the same SYNC on both drives: the wheels turn through angles in the ratio of
+    # their speeds; at a steady speed the torque stays far below rated
+    def settled() -> DriveStatus:
+        time.sleep(0.05)  # no SYNC meanwhile: both drives' last TPDOs answer the same SYNC
+        return core.drives.status()
+
+    status = settled()
+    core.run(0.2, v=0.5, omega=0.4)
+    later = settled()
+    turned_left = later.left.position - status.left.position
+    turned_right = -(later.right.position - status.right.position)
+    assert turned_left > 0 and turned_left / turned_right == pytest.approx(left / right, rel=0.03)
     assert abs(later.left.torque) < 100  # thousandths of rated
     core.drives.stop()
     for node in (1, 2):
