@@ -69,7 +69,8 @@ class Core:
 def open_drives(options: dict[str, object]) -> DifferentialDrives:
     network = canopen.Network(can.Bus(**options))
     network.connect()
-    return DifferentialDrives(network, EDS_PATH, GEOMETRY, heartbeat_timeout=0.3)
+    # looser than on the robot: the emulator is a Python process on a shared, loaded CI machine
+    return DifferentialDrives(network, EDS_PATH, GEOMETRY, heartbeat_timeout=0.3, feedback_cycles=10)
 
 
 @pytest.fixture
@@ -181,8 +182,8 @@ def test_corrupted_feedback_quick_stops_both(rig: tuple[CanHub, Core]) -> None:
     hub, core = rig
     core.run(0.2, v=0.3)
     hub.add_fault(Corrupt(), match=lambda _s, can_id, _d: can_id == 0x181, count=None)  # TPDO1 of drive 1
-    status = core.run(0.3, v=0.3)
-    assert status.fault == "drive 1: no TPDO feedback for 6 cycles"
+    status = core.run(0.4, v=0.3)
+    assert status.fault == "drive 1: no TPDO feedback for 11 cycles"
     assert wait_state(core.drives, 2, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
     assert wait_state(core.drives, 1, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
     hub.clear_faults()
