@@ -6,6 +6,8 @@ those of a real bus at the configured bitrate.
 
 from __future__ import annotations
 
+import functools
+
 CRC15_POLY = 0x4599
 
 
@@ -23,6 +25,7 @@ def _bits(value: int, n: int) -> list[int]:
     return [(value >> (n - 1 - i)) & 1 for i in range(n)]
 
 
+@functools.lru_cache(maxsize=4096)  # CANopen traffic repeats (SYNC, heartbeats, steady PDOs)
 def frame_bits(can_id: int, data: bytes, extended: bool = False) -> int:
     """Bits on the wire from SOF to the end of the 3-bit intermission, stuff bits included."""
     dlc = len(data)
