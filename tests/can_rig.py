@@ -10,7 +10,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from conftest import lead_hil, project_env
-
 from hil.canhub import CanHub, MemoryRecorder, bus_config
 
 # python-can's socketcand client warns whenever TCP splits a frame: noise, not an error

@@ -12,8 +12,8 @@ from collections.abc import Iterator
 
 import can
 import pytest
-from conftest import lead_hil, project_env
 
+from conftest import lead_hil, project_env
 from hil.canhub import CanHub, Corrupt, Delay, Drop, Fate, MemoryRecorder, NodeState, bus_config
 from hil.canwire import wire_time
 

@@ -13,10 +13,10 @@ import can
 import canopen
 import pytest
 from can_rig import emulated_drives, hub_with_drives
-from conftest import lead_hil, project_env
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import lead_hil, project_env
 from core import description
 from core.config import ConfigError, Section
 from core.drivers.cia402 import SHUTDOWN, DriveError
