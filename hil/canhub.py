@@ -136,9 +136,10 @@ class _Pending:  # ordered by (ready, order) for the delay heap
 
 
 class _Client:
-    def __init__(self, number: int, sock: socket.socket) -> None:
+    def __init__(self, number: int, sock: socket.socket | None) -> None:
         self.number = number
-        self.sock = sock
+        self.sock = sock  # None: an in-process node (LocalNode), whose frames go to `inbox`
+        self.inbox: deque[BusFrame] = deque()
         self.rx = bytearray()
         self.out: list[str] = []
         self.raw = False
@@ -167,8 +168,12 @@ class CanHub:
     """The hub. `start()` runs it on a thread; `port` is where clients connect (127.0.0.1 only)."""
 
     def __init__(self, port: int = 0, *, bitrate: int = 1_000_000,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, stepped: bool = False) -> None:
+        """`stepped`: the clock is a rig's, which calls `run_bus` whenever it has handed frames in or
+        moved time on; the hub's thread then runs the bus only for what its socket clients send (which,
+        in lockstep, arrives while time stands still), so every frame's bus time is reproducible."""
         self.bitrate = bitrate
+        self.stepped = stepped
         self._clock = clock
         self._listener = socket.create_server(("127.0.0.1", port))
         self._listener.setblocking(False)
@@ -244,6 +249,23 @@ class CanHub:
             self._record(BusFrame(next(self._seq), 0, 0, False, b"", t, t, end, Fate.RELAYED, True))
         self._wake()
 
+    def attach(self) -> LocalNode:
+        """An in-process node on the bus (the rig's emulated drives): it sends with explicit bus times
+        and reads what the bus delivered, so a lockstep rig decides every frame's time itself."""
+        with self._lock:
+            c = _Client(next(self._numbers), None)
+            c.raw = True
+            self._clients[c.number] = c
+            self.stats.clients += 1
+        return LocalNode(self, c)
+
+    def run_bus(self) -> None:
+        """Start whatever is due on the bus now (the rig calls it after handing frames in; the hub's
+        own thread does the same for its socket clients)."""
+        with self._lock:
+            self._run_bus()
+            self._flush()
+
     # -- lifecycle ---------------------------------------------------------------------------------------
     def start(self) -> CanHub:
         self._thread = threading.Thread(target=self.serve, name=f"canhub:{self.port}", daemon=True)
@@ -256,7 +278,8 @@ class CanHub:
         if self._thread is not None:
             self._thread.join(5)
         for c in list(self._clients.values()):
-            c.sock.close()
+            if c.sock is not None:
+                c.sock.close()
         self._listener.close()
         self._wake_r.close()
         self._wake_w.close()
@@ -286,6 +309,9 @@ class CanHub:
                 if held:
                     wait = max(0.0, min(held) - self.now())
                     timeout = wait if timeout is None else min(timeout, wait)
+            if self.stepped and timeout is not None:
+                timeout = max(timeout, 0.001)  # time may stand still: poll, do not spin
+            received = False
             for key, _ in self._sel.select(timeout):
                 if key.fileobj is self._listener:
                     self._accept()
@@ -294,8 +320,10 @@ class CanHub:
                         self._wake_r.recv(4096)
                 else:
                     self._read(key.data)
+                    received = True
             with self._lock:
-                self._run_bus()
+                if received or not self.stepped:
+                    self._run_bus()
                 self._flush()
 
     def _accept(self) -> None:
@@ -314,6 +342,7 @@ class CanHub:
         self._sel.register(sock, selectors.EVENT_READ, c)
 
     def _drop_client(self, c: _Client) -> None:
+        assert c.sock is not None
         self._sel.unregister(c.sock)
         c.sock.close()
         with self._lock:
@@ -346,6 +375,7 @@ class CanHub:
                 self._command(c, body, now)
 
     def _command(self, c: _Client, body: str, now: float) -> None:
+        assert c.sock is not None
         if body.startswith("send "):
             try:
                 can_id, extended, data = _parse_send(body)
@@ -422,11 +452,15 @@ class CanHub:
             ident = f"{p.can_id:08X}" if p.extended else f"{p.can_id:03X}"
             text = f"< frame {ident} {end:.6f} {p.data.hex()} >"
             self.stats.relayed += 1
+        frame = BusFrame(next(self._seq), p.sender, p.can_id, p.extended, p.data, p.arrival, start, end,
+                         Fate.CORRUPTED if corrupted else Fate.RELAYED, corrupted)
         for c in self._clients.values():
             if c.raw and c.state is not NodeState.BUS_OFF and (corrupted or c.number != p.sender):
-                c.out.append(text)
-        self._record(BusFrame(next(self._seq), p.sender, p.can_id, p.extended, p.data, p.arrival, start,
-                              end, Fate.CORRUPTED if corrupted else Fate.RELAYED, corrupted))
+                if c.sock is None:
+                    c.inbox.append(frame)
+                else:
+                    c.out.append(text)
+        self._record(frame)
 
     def _error_text(self, t: float) -> str:
         return f"< error 20000000 {t:.6f} >"
@@ -434,7 +468,7 @@ class CanHub:
     def _flush(self) -> None:
         now = self.now()
         for c in list(self._clients.values()):
-            if not c.out or now < c.hold_until:
+            if c.sock is None or not c.out or now < c.hold_until:
                 continue
             c.hold_until = 0.0
             payload = "".join(c.out).encode("ascii")
@@ -451,6 +485,32 @@ class CanHub:
             r.record(frame)
 
 
+class LocalNode:
+    """An in-process client of the hub (`CanHub.attach`)."""
+
+    def __init__(self, hub: CanHub, client: _Client) -> None:
+        self._hub = hub
+        self._client = client
+        self.number = client.number
+
+    def send(self, t: float, can_id: int, data: bytes) -> None:
+        """Hand a classical frame to this node's controller at bus time t (it is queued, then arbitrated
+        at the next `CanHub.run_bus`)."""
+        with self._hub._lock:
+            self._client.ids_sent.add(can_id)
+            self._hub.stats.received += 1
+            self._hub._submit(self.number, can_id, False, bytes(data), t)
+
+    def receive(self, until: float) -> list[BusFrame]:
+        """Frames (and error frames) the bus delivered to this node whose end is at or before `until`."""
+        out = []
+        with self._hub._lock:
+            inbox = self._client.inbox
+            while inbox and inbox[0].end <= until:
+                out.append(inbox.popleft())
+        return out
+
+
 def bus_config(port: int, channel: str = "can0") -> dict[str, object]:
     """python-can options that join the hub on `port`. `tcp_tune` turns Nagle off in the client: without
     it, the second and third frame of a control cycle wait for the first one's ACK."""
@@ -458,5 +518,6 @@ def bus_config(port: int, channel: str = "can0") -> dict[str, object]:
             "tcp_tune": True}
 
 
-__all__ = ["BusFrame", "CanHub", "Corrupt", "Delay", "Drop", "Fate", "FrameRecorder", "MemoryRecorder",
+__all__ = ["BusFrame", "CanHub", "Corrupt", "Delay", "Drop", "Fate", "FrameRecorder", "LocalNode",
+           "MemoryRecorder",
            "NodeState", "bus_config"]

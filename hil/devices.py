@@ -1,0 +1,119 @@
+"""Emulator + transport pairs, stepped by the rig: host bytes in, emissions out, everything recorded.
+
+A pair never reads a clock: `poll(t)` takes what the host sent by rig time t, `step(t)` hands the
+emulator that and returns its emissions (stamped with their own device time); the rig writes them in
+time order across all devices (`write`), and the recorder gets each chunk at its device time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from firmware_emulators.can_device import CanFrame
+from firmware_emulators.cia402 import Cia402Drive
+from firmware_emulators.kinect import KinectEmulator
+from firmware_emulators.kinect_wire import decode_frame
+from firmware_emulators.serial_device import Emission, SerialDevice
+from hil.canhub import LocalNode
+from hil.recorder import Recorder
+from hil.truth_adapters import drive_loads, kinect
+
+
+class Transport(Protocol):
+    def read(self, limit: int = 65536) -> bytes: ...
+    def write(self, data: bytes) -> int: ...
+    def close(self) -> None: ...
+
+
+@dataclass
+class SerialLink:
+    """One serial emulator on its port (pty, TCP or the Kinect's Unix socket)."""
+
+    name: str
+    device: SerialDevice[Any]
+    port: Transport
+    truth: Callable[[], Any]  # the device's truth now, from the world (held since the last physics step)
+    recorder: Recorder
+    where: str  # what the core opens: a pty path, socket://host:port, a socket path
+    rx: bytes = b""
+    bytes_out: int = 0
+
+    def poll(self, t: float) -> None:
+        data = self.port.read()
+        if data:
+            self.recorder.serial(t, self.name, "host_to_device", data)
+            self.rx += data
+
+    def due(self, t: float) -> bool:
+        nxt = self.device.next_event()
+        return bool(self.rx) or (nxt is not None and nxt <= t)
+
+    def step(self, t: float) -> list[Emission]:
+        if self.due(t):
+            self.device.set_truth(self.truth())
+        rx, self.rx = self.rx, b""
+        return self.device.step(t, rx)
+
+    def write(self, e: Emission) -> None:
+        self.port.write(e.data)
+        self.bytes_out += len(e.data)
+        self.recorder.serial(e.t, self.name, "device_to_host", e.data)
+
+
+@dataclass
+class KinectLink(SerialLink):
+    """The Kinect: truth rendered only for a frame that is due, at the size the driver asked for; frames
+    are recorded as depth images (foxglove.RawImage, mm), not as bytes."""
+
+    device: KinectEmulator
+    render: Callable[[int, int], Any] = field(default=lambda w, h: None)
+
+    def step(self, t: float) -> list[Emission]:
+        emu = self.device
+        rx, self.rx = self.rx, b""
+        nxt = emu.next_event()
+        if emu.mode is not None and nxt is not None and nxt <= t:
+            emu.set_truth(kinect(self.render(emu.mode.width, emu.mode.height)))
+        return emu.step(t, rx)  # a new mode's first frame is due a tick later
+
+    def write(self, e: Emission) -> None:
+        self.port.write(e.data)
+        self.bytes_out += len(e.data)
+        frame = decode_frame(e.data)
+        self.recorder.depth(e.t, "/kinect/depth", "kinect", np.asarray(frame.depth_mm))
+
+
+@dataclass
+class DriveNode:
+    """One CiA 402 drive on the hub (an in-process node: the rig decides every frame's bus time)."""
+
+    drive: Cia402Drive
+    node: LocalNode
+    mirrored: bool  # the right motor is mounted mirrored (docs/can.md)
+
+    def step(self, t: float, wheel_speed: float, load: float) -> None:
+        """Frames delivered by t in, the world's wheel state in, its frames out onto the bus.
+
+        The world is the physics: the motor model's speed is set to the wheel's (times the gear ratio)
+        before each step, so drive and world never drift apart; the world's load acts between steps."""
+        rx = [CanFrame(f.end, f.can_id, f.data) for f in self.node.receive(t) if not f.error]
+        self.drive.set_truth(load)
+        self.drive.motor.omega = wheel_speed * self.drive.params.gear_ratio
+        for f in self.drive.step(t, rx):
+            self.node.send(f.t, f.can_id, f.data)
+
+    def wheel_torque(self) -> float:
+        return self.drive.truth().torque
+
+
+def drive_inputs(wheels: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(speed, load) for the left and the right drive, each in its own motor's sign."""
+    left_load, right_load = drive_loads(wheels)
+    return (wheels.left.speed, left_load), (-wheels.right.speed, right_load)
+
+
+__all__ = ["DriveNode", "KinectLink", "SerialLink", "drive_inputs"]

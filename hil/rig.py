@@ -1,0 +1,303 @@
+"""The rig: the world, every emulated device on its transport, the CAN hub with the two drives, the
+recorder, and the one clock that steps them all (docs/rig.md).
+
+The loop handles events in time order: physics steps (1/240 s), each serial device's own next emission
+(so the MTi's samples leave at their 10 ms ticks, not at the next physics step), and the control-cycle
+boundaries where a lockstep rig with a core attached waits for the core's answer. Truth is held from
+the last physics step. The same loop runs in lockstep (never waits) and in real time (waits for the
+wall clock before each event).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core import description
+from core.rotations import matrix_to_quat
+from core.drivers.stargazer import LandmarkMap
+from firmware_emulators.cia402 import Cia402Drive, MotorParams
+from firmware_emulators.encoder_board import EncoderBoard
+from firmware_emulators.kinect import KinectEmulator
+from firmware_emulators.mti import MtiEmulator
+from firmware_emulators.stargazer import StarGazer
+from firmware_emulators.utm30lx import Utm30lx
+from hil import truth_adapters as ta
+from hil.canhub import BusFrame, CanHub, Fate, bus_config
+from hil.clock import LockstepClock, RealtimeClock
+from hil.cycle_wait import CycleWait
+from hil.devices import DriveNode, KinectLink, SerialLink, drive_inputs
+from hil.profile import Profile
+from hil.pty import PtyPort
+from hil.recorder import Recorder
+from hil.rigfile import RigSpec
+from hil.scripted_master import Command, ScriptedMaster
+from hil.tcp import TcpPort
+from hil.timed_recorder import TimedRecorder
+from hil.unix_socket import UnixSocketServer
+from pybullet_world.policy import UserPolicy
+from pybullet_world.world import World
+
+NODES = (1, 2)  # left, right (docs/can.md)
+LASER_FOV = (-3 * math.pi / 4, 3 * math.pi / 4)  # the world's 1081 rays
+
+
+@dataclass
+class Scenario:
+    """What a run does: where the user goes and, until the core drives, the drives' scripted command."""
+
+    name: str
+    policy: Callable[[RigSpec], UserPolicy]
+    drive_command: Command
+
+
+class CanRecording:
+    """Hub observer -> the recorder: every frame on the wire at its bus time (the end of its frame, as a
+    controller stamps it), with its wire time; a corrupted frame is recorded as the error frame it was."""
+
+    def __init__(self, recorder: Recorder) -> None:
+        self.recorder = recorder
+
+    def record(self, f: BusFrame) -> None:
+        if f.fate in (Fate.RELAYED, Fate.CORRUPTED):
+            self.recorder.can(f.end, f.can_id, b"" if f.error else f.data, is_extended_id=f.extended,
+                              is_error_frame=f.error, wire_time=f.end - f.start)
+
+
+class TruthCache:
+    """The world's truth at the last physics step, each getter computed at most once per step."""
+
+    def __init__(self, world: World, profile: Profile, recorder: Recorder) -> None:
+        self.world, self.profile, self.recorder = world, profile, recorder
+        self._t = -1.0
+        self._memo: dict[Any, Any] = {}
+
+    def get(self, key: Any, compute: Callable[[], Any], part: str = "truth") -> Any:
+        if self._t != self.world.t:
+            self._t, self._memo = self.world.t, {}
+        if key not in self._memo:
+            with self.profile.part(part):
+                self._memo[key] = compute()
+        return self._memo[key]
+
+    def laser(self) -> np.ndarray:
+        def scan() -> np.ndarray:
+            truth = self.world.laser()
+            self.recorder.laser(truth.t, "/truth/laser", "laser", *LASER_FOV, truth.ranges)
+            return ta.laser(truth)
+        return self.get("laser", scan, "laser")  # type: ignore[no-any-return]
+
+    def depth(self, width: int, height: int) -> Any:
+        return self.get(("depth", width, height), lambda: self.world.depth(width, height), "depth")
+
+
+@dataclass
+class RunReport:
+    duration: float
+    bytes_out: dict[str, int]
+    cycles_waited: int = 0
+    core_timeouts: list[int] = field(default_factory=list)
+    max_lateness: float = 0.0  # real time: how far behind the wall clock the loop fell (s)
+    tx_dropped: dict[str, int] = field(default_factory=dict)
+
+
+class Rig:
+    def __init__(self, spec: RigSpec, scenario: Scenario, workdir: Path, mcap: Path) -> None:
+        self.spec, self.scenario, self.workdir = spec, scenario, workdir
+        self.desc = description.load()
+        self.profile = Profile()
+        self.clock = RealtimeClock() if spec.realtime else LockstepClock()
+        mcap.parent.mkdir(parents=True, exist_ok=True)
+        self.mcap = mcap
+        self.recorder = TimedRecorder(mcap, self.profile, chunk_size=spec.chunk_size)
+        self.world = World(self.desc, floor=spec.floor, seed=spec.seed, policy=scenario.policy(spec))
+        self.truth = TruthCache(self.world, self.profile, self.recorder)
+        self.links: list[SerialLink] = []
+        self.hub: CanHub | None = None
+        self.drives: list[DriveNode] = []
+        self.master: ScriptedMaster | None = None
+        self.cycle_wait: CycleWait | None = None
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+        self.recorder.metadata("run", {"scenario": scenario.name, "seed": str(spec.seed),
+                                       "rig": spec.file, "floor": spec.floor,
+                                       "clock": "realtime" if spec.realtime else "lockstep"})
+        # The fault schedule is data, recorded with the run (none yet: the fault campaign comes later).
+        self.recorder.json("/faults/schedule", 0.0, {"faults": []})
+
+    # -- building ---------------------------------------------------------------------------------------
+    def _serial(self, name: str, device: Any, truth: Callable[[], Any]) -> None:
+        if name == "laser" and self.spec.devices[name].options["transport"] == "ethernet":
+            tcp = TcpPort("127.0.0.1", int(self.spec.devices[name].options["tcp_port"]))
+            port: Any = tcp
+            where = "socket://{}:{}".format(*tcp.address)
+        else:
+            pty = PtyPort(self.workdir / f"tty-{name}")
+            port, where = pty, str(pty.link)
+        self.links.append(SerialLink(name, device, port, truth, self.recorder, where))
+
+    def _build(self) -> None:
+        spec, seed, w, tr = self.spec, self.spec.seed, self.world, self.truth
+        if spec.emulated("mti"):
+            mti = MtiEmulator(spec.devices["mti"].options["model"], seed=seed)
+            self._serial("mti", mti, lambda: ta.mti(tr.get("imu", w.imu)))
+        if spec.emulated("encoders"):
+            self._serial("encoders", EncoderBoard(seed=seed + 1),
+                         lambda: ta.encoders(tr.get("joints", w.joints)))
+        if spec.emulated("laser"):
+            self._serial("laser", Utm30lx(seed=seed + 2), tr.laser)
+        if spec.emulated("stargazer"):
+            marks = LandmarkMap.load()
+            mount = self.desc.stargazer.xyz
+            sg = StarGazer(list(marks.landmarks.values()), mount_xy=(float(mount[0]), float(mount[1])),
+                           seed=seed + 3)
+            self._serial("stargazer", sg, lambda: ta.stargazer(tr.get("pose", w.pose)))
+        if spec.emulated("kinect"):
+            sock = UnixSocketServer(self.workdir / "kinect.sock")
+            self.links.append(KinectLink("kinect", KinectEmulator(seed + 4), sock, lambda: None,
+                                         self.recorder, str(sock.path), render=tr.depth))
+        if spec.emulated("drives"):
+            self._build_can()
+
+    def _build_can(self) -> None:
+        d = self.desc
+        self.hub = CanHub(0, bitrate=int(self.spec.devices["drives"].options["bitrate"]),
+                          clock=self.clock.now, stepped=True)
+        self.hub.add_recorder(CanRecording(self.recorder))
+        params = MotorParams(rated_power=d.motor.rated_power, rated_torque=d.motor.rated_torque,
+                             peak_torque=d.motor.peak_torque, max_speed_rpm=d.motor.max_speed_rpm,
+                             encoder_counts=d.motor.encoder_counts, gear_ratio=d.base.gear_ratio)
+        self.drives = [DriveNode(Cia402Drive(n, params), self.hub.attach(), mirrored=(n == NODES[1]))
+                       for n in NODES]
+        local = {dn.node.number for dn in self.drives}
+        if self.spec.wait_for_core:
+            self.cycle_wait = CycleWait(NODES, local=local)
+            self.hub.add_recorder(self.cycle_wait)
+        else:  # no core: a scripted master drives the drives over the bus
+            self.master = ScriptedMaster(self.hub.attach(), self.scenario.drive_command,
+                                         period=self.period, nodes=NODES, wheel_radius=d.base.wheel_radius,
+                                         track_width=d.base.track_width, gear_ratio=d.base.gear_ratio,
+                                         counts=d.motor.encoder_counts)
+        self.hub.start()
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.desc.control.rate_hz
+
+    def can_options(self) -> dict[str, Any]:
+        """python-can options that join the rig's bus."""
+        if self.hub is not None:
+            return bus_config(self.hub.port)
+        where = self.spec.devices["drives"].where
+        assert isinstance(where, dict)
+        return where
+
+    # -- running ----------------------------------------------------------------------------------------
+    def run(self, duration: float | None = None) -> RunReport:
+        end = self.spec.duration if duration is None else duration
+        world, clock, prof = self.world, self.clock, self.profile
+        next_truth = 0.0
+        next_cycle = 1
+        report = RunReport(end, {})
+        while True:
+            t_phys = world.t + world.dt
+            if t_phys > end + 1e-9:
+                break
+            due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
+            t_cycle = next_cycle * self.period if self.cycle_wait is not None else math.inf
+            t = min(t_phys, t_cycle, *due)
+            with prof.part("pacing"):
+                clock.advance(t)
+            report.max_lateness = max(report.max_lateness, clock.lateness())
+            if t == t_cycle and self.cycle_wait is not None:
+                # The core answers cycle k with its SYNC and RPDOs while time stands at T_k.
+                with prof.part("core wait"):
+                    self.cycle_wait.wait(next_cycle, self.spec.core_timeout)
+                next_cycle += 1
+                continue
+            physics = t == t_phys
+            if physics:
+                with prof.part("physics"):
+                    world.step()
+            self._serial_step(t)
+            if physics:
+                self._can_step(t)
+                if t >= next_truth - 1e-9:
+                    self._record_truth(t)
+                    next_truth += self.period
+        report.bytes_out = {link.name: link.bytes_out for link in self.links}
+        report.tx_dropped = {link.name: int(getattr(link.port, "tx_dropped", 0)) for link in self.links}
+        if self.cycle_wait is not None:
+            report.cycles_waited = next_cycle - 1
+            report.core_timeouts = list(self.cycle_wait.timeouts)
+            self.recorder.json("/rig/core_wait", world.t, {"cycles": report.cycles_waited,
+                                                           "timeouts": report.core_timeouts})
+        return report
+
+    def _serial_step(self, t: float) -> None:
+        with self.profile.part("emulators"):
+            out = []
+            for i, link in enumerate(self.links):
+                link.poll(t)
+                if link.due(t):
+                    out += [(e.t, i, e) for e in link.step(t)]
+            out.sort(key=lambda x: (x[0], x[1]))  # emissions written in time order across devices
+            for _, i, e in out:
+                self.links[i].write(e)
+
+    def _can_step(self, t: float) -> None:
+        if self.hub is None:
+            return
+        with self.profile.part("hub"):
+            if self.master is not None:
+                self.master.step(t)
+            self.hub.run_bus()
+            inputs = drive_inputs(self.truth.get("wheels", self.world.wheels))
+            for dn, (speed, load) in zip(self.drives, inputs, strict=True):
+                dn.step(t, speed, load)
+            self.hub.run_bus()
+            self.world.robot.set_wheel_torques(*ta.wheel_torques(*(dn.wheel_torque() for dn in self.drives)))
+
+    def _record_truth(self, t: float) -> None:
+        w, rec = self.world, self.recorder
+        pose = self.truth.get("pose", w.pose)
+        imu = self.truth.get("imu", w.imu)
+        qr = matrix_to_quat([float(v) for v in np.asarray(pose.rotation).ravel()])
+        xyzw = (qr[1], qr[2], qr[3], qr[0])
+        rec.transform(t, "world", "robot", pose.position, xyzw)
+        rec.pose(t, "/truth/robot", "world", pose.position, xyzw)
+        joints = self.truth.get("joints", w.joints)
+        wheels = self.truth.get("wheels", w.wheels)
+        rec.json("/truth/state", t, {
+            "theta": [float(v) for v in joints.theta],
+            "imu": {"specific_force": [float(v) for v in imu.specific_force],
+                    "angular_rate": [float(v) for v in imu.angular_rate]},
+            "wheels": {side: {"angle": s.angle, "speed": s.speed, "torque": s.torque, "load": s.load}
+                       for side, s in (("left", wheels.left), ("right", wheels.right))},
+            "robot": {"x": pose.x, "y": pose.y, "yaw": pose.yaw}})
+
+    # -- teardown ---------------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Always leaves a finished recording."""
+        if self.hub is not None:
+            self.hub.stop()
+            self.hub = None
+        for link in self.links:
+            link.port.close()
+        self.links = []
+        self.recorder.finish()
+        self.world.close()
+
+    def __enter__(self) -> Rig:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

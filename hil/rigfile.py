@@ -1,0 +1,111 @@
+"""The rig file (TOML): per device emulated or real, the world's options, the clock, the recorder.
+
+Read through core.config.Section, so every error names the file and the dotted key, and unknown keys
+are refused. hil/data/rig.toml is the all-emulated default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from core.config import Section
+from firmware_emulators.mti import MODELS
+
+DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
+SERIAL_DEVICES = ("mti", "encoders", "laser", "stargazer")
+DEVICES = (*SERIAL_DEVICES, "kinect", "drives")
+
+
+@dataclass(frozen=True)
+class DeviceSpec:
+    """One device. Emulated: the rig makes its port; real: `where` is what the core opens (a serial path
+    or pyserial URL, an OpenNI2 URI, python-can options), and the rig leaves the device alone."""
+
+    name: str
+    emulated: bool
+    where: str | dict[str, Any] | None = None  # real devices only
+    options: dict[str, Any] = field(default_factory=dict)  # emulated devices: model, transport, ...
+
+
+@dataclass(frozen=True)
+class RigSpec:
+    file: str
+    devices: dict[str, DeviceSpec]
+    floor: str
+    seed: int
+    policy: str
+    pace: float
+    duration: float
+    realtime: bool
+    wait_for_core: bool
+    core_timeout: float
+    out: Path
+    chunk_size: int
+
+    def emulated(self, name: str) -> bool:
+        return self.devices[name].emulated
+
+
+def _device(sec: Section, name: str) -> DeviceSpec:
+    mode = sec.text("mode", choices=("emulated", "real"))
+    spec: DeviceSpec
+    if mode == "real":
+        if name == "kinect":
+            spec = DeviceSpec(name, False, sec.text("uri"))
+        elif name == "drives":
+            can = sec.table("can")
+            options = {k: can.raw(k) for k in list(can.keys())}
+            can.text("interface")  # python-can needs at least the interface
+            spec = DeviceSpec(name, False, options)
+        else:
+            spec = DeviceSpec(name, False, sec.text("port"))
+    elif name == "mti":
+        spec = DeviceSpec(name, True, options={"model": sec.text("model", "mti-1g", choices=tuple(MODELS))})
+    elif name == "laser":
+        transport = sec.text("transport", "usb", choices=("usb", "ethernet"))
+        spec = DeviceSpec(name, True, options={"transport": transport,
+                                                "tcp_port": sec.integer("tcp_port", 0, min=0, max=65535)})
+    elif name == "drives":
+        spec = DeviceSpec(name, True, options={"bitrate": sec.integer("bitrate", 1_000_000, min=10_000,
+                                                                       max=1_000_000)})
+    else:
+        spec = DeviceSpec(name, True)
+    sec.finish()
+    return spec
+
+
+def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: float | None = None,
+         realtime: bool | None = None, out: str | Path | None = None) -> RigSpec:
+    """Read a rig file; the keyword arguments (the command line's) override the file's values."""
+    top = Section.load(path)
+    world, clock, rec, devs = top.table("world"), top.table("clock"), top.table("recorder"), top.table("devices")
+    devices = {}
+    for name in devs.keys():
+        if name not in DEVICES:
+            raise devs.error(name, f"unknown device (known: {', '.join(DEVICES)})")
+        devices[name] = _device(devs.table(name), name)
+    for name in DEVICES:
+        if name not in devices:
+            raise devs.error(name, "missing (say mode = \"emulated\" or \"real\")")
+    file_seed = world.integer("seed", 0, min=0)
+    file_duration = world.number("duration", 10.0, min=0.0)
+    file_realtime = clock.text("mode", "lockstep", choices=("lockstep", "realtime")) == "realtime"
+    file_out = rec.text("out", "runs")
+    spec = RigSpec(
+        file=str(path), devices=devices,
+        floor=world.text("floor", "flat", choices=("flat", "rough")),
+        seed=file_seed if seed is None else seed,
+        policy=world.text("policy", "goal", choices=("goal", "none")),
+        pace=world.number("pace", 0.6, min=0.0, max=1.6),
+        duration=file_duration if duration is None else duration,
+        realtime=file_realtime if realtime is None else realtime,
+        wait_for_core=clock.flag("wait_for_core", False),
+        core_timeout=clock.number("core_timeout", 2.0, min=0.0),
+        out=Path(file_out if out is None else out),
+        chunk_size=rec.integer("chunk_size", 256 * 1024, min=1024),
+    )
+    for sec in (world, clock, rec, devs, top):
+        sec.finish()
+    return spec
