@@ -349,6 +349,7 @@ class CanHub:
             self._clients.pop(c.number, None)
 
     def _read(self, c: _Client) -> None:
+        assert c.sock is not None  # only socket clients are registered with the selector
         try:
             chunk = c.sock.recv(65536)
         except (BlockingIOError, InterruptedError):

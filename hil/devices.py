@@ -69,7 +69,7 @@ class KinectLink(SerialLink):
     """The Kinect: truth rendered only for a frame that is due, at the size the driver asked for; frames
     are recorded as depth images (foxglove.RawImage, mm), not as bytes."""
 
-    device: KinectEmulator
+    device: KinectEmulator  # type: ignore[assignment]  # a SerialDevice but for its baud rate (USB)
     render: Callable[[int, int], Any] = field(default=lambda w, h: None)
 
     def step(self, t: float) -> list[Emission]:

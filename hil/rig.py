@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 from core import description
-from core.rotations import matrix_to_quat
 from core.drivers.stargazer import LandmarkMap
+from core.rotations import matrix_to_quat
 from firmware_emulators.cia402 import Cia402Drive, MotorParams
 from firmware_emulators.encoder_board import EncoderBoard
 from firmware_emulators.kinect import KinectEmulator
@@ -122,6 +122,7 @@ class Rig:
         self.drives: list[DriveNode] = []
         self.master: ScriptedMaster | None = None
         self.cycle_wait: CycleWait | None = None
+        self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
         try:
             self._build()
         except BaseException:
@@ -200,6 +201,10 @@ class Rig:
         assert isinstance(where, dict)
         return where
 
+    def ports(self) -> dict[str, str]:
+        """Device name -> what a host opens for it (pty path, socket:// URL, Unix socket path)."""
+        return {link.name: link.where for link in self.links}
+
     # -- running ----------------------------------------------------------------------------------------
     def run(self, duration: float | None = None) -> RunReport:
         end = self.spec.duration if duration is None else duration
@@ -209,11 +214,11 @@ class Rig:
         report = RunReport(end, {})
         while True:
             t_phys = world.t + world.dt
-            if t_phys > end + 1e-9:
-                break
             due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
             t_cycle = next_cycle * self.period if self.cycle_wait is not None else math.inf
             t = min(t_phys, t_cycle, *due)
+            if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
+                break
             with prof.part("pacing"):
                 clock.advance(t)
             report.max_lateness = max(report.max_lateness, clock.lateness())
@@ -233,6 +238,7 @@ class Rig:
                 if t >= next_truth - 1e-9:
                     self._record_truth(t)
                     next_truth += self.period
+        report.duration = world.t
         report.bytes_out = {link.name: link.bytes_out for link in self.links}
         report.tx_dropped = {link.name: int(getattr(link.port, "tx_dropped", 0)) for link in self.links}
         if self.cycle_wait is not None:

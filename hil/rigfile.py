@@ -80,9 +80,11 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
          realtime: bool | None = None, out: str | Path | None = None) -> RigSpec:
     """Read a rig file; the keyword arguments (the command line's) override the file's values."""
     top = Section.load(path)
-    world, clock, rec, devs = top.table("world"), top.table("clock"), top.table("recorder"), top.table("devices")
+    world, clock, rec = (top.table(n) if top.has(n) else Section({}, top.file, n)  # defaults suffice
+                         for n in ("world", "clock", "recorder"))
+    devs = top.table("devices")
     devices = {}
-    for name in devs.keys():
+    for name in list(devs.keys()):
         if name not in DEVICES:
             raise devs.error(name, f"unknown device (known: {', '.join(DEVICES)})")
         devices[name] = _device(devs.table(name), name)

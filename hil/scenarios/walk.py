@@ -7,9 +7,9 @@ emulated CiA 402 drives over CAN (hil.scripted_master), so the drives' motor mod
 
 from __future__ import annotations
 
-from pybullet_world.policy import GoalSeekingPolicy, ScriptedPolicy, UserPolicy
 from hil.rig import Scenario
 from hil.rigfile import RigSpec
+from pybullet_world.policy import GoalSeekingPolicy, ScriptedPolicy, UserPolicy
 
 SPEED = 0.5  # m/s
 ACCEL_TIME = 2.0  # s to reach SPEED

@@ -1,0 +1,73 @@
+"""The core's configuration for a rig: where the core finds each device (a pty path or pyserial URL,
+python-can options, an OpenNI2 URI), written as TOML.
+
+The core's production schema is being defined on another branch (`python -m core --config FILE`);
+`core_config` is the one place that knows it, so the merge aligns this function and nothing else. It
+holds only what the rig knows; everything else the core takes from its own defaults (robot.toml, the
+drivers' files). Environment the core process needs (the Kinect plugin's socket) is in `core_env`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from core import description
+from firmware_emulators.cia402 import EDS_PATH
+from hil.openni2_folder import FOLDER, SOCKET_ENV
+from hil.rig import NODES, Rig
+
+EMULATED_KINECT_URI = "emu://kinect"
+
+
+def core_config(rig: Rig) -> dict[str, Any]:
+    spec = rig.spec
+    where = {link.name: link.where for link in rig.links}
+    cfg: dict[str, Any] = {"robot": str(description.DEFAULT_PATH)}
+    for name in ("mti", "encoders", "laser", "stargazer"):
+        cfg[name] = {"port": where[name] if spec.emulated(name) else spec.devices[name].where}
+    if spec.emulated("kinect"):
+        cfg["kinect"] = {"source": EMULATED_KINECT_URI, "openni2": str(FOLDER), "mode": "320x240"}
+    else:
+        cfg["kinect"] = {"source": spec.devices["kinect"].where}
+    cfg["drives"] = {"eds": str(EDS_PATH), "left_node": NODES[0], "right_node": NODES[1],
+                     "can": rig.can_options()}
+    return cfg
+
+
+def core_env(rig: Rig) -> dict[str, str]:
+    """Environment variables for the core process."""
+    where = rig.ports()
+    return {SOCKET_ENV: where["kinect"]} if "kinect" in where else {}
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a valid TOML basic string
+    if isinstance(v, list):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML for {v!r}")
+
+
+def to_toml(data: Mapping[str, Any], prefix: str = "") -> str:
+    """Plain values first, then one [table] per mapping (what tomllib reads back as the same dict)."""
+    lines = [f"{k} = {_value(v)}" for k, v in data.items() if not isinstance(v, Mapping)]
+    out = "\n".join(lines) + ("\n" if lines else "")
+    for k, v in data.items():
+        if isinstance(v, Mapping):
+            name = f"{prefix}.{k}" if prefix else k
+            out += f"\n[{name}]\n" + to_toml(v, name)
+    return out
+
+
+def write_core_config(rig: Rig, path: str | Path) -> Path:
+    p = Path(path)
+    p.write_text("# Written by the rig (hil/core_config.py) for this run's devices.\n"
+                 + to_toml(core_config(rig)))
+    return p

@@ -1,0 +1,246 @@
+"""The rig assembled from real components: the pybullet world, every emulator on its pty/socket, the CAN
+hub with the two drive emulators, the MCAP recorder, in lockstep and in real time."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+import tomllib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from conftest import ROOT, lead_hil, project_env
+from core.config import ConfigError
+from hil import rigfile
+from hil.core_config import core_config, to_toml
+from hil.rig import Rig
+from hil.scenarios.walk import SCENARIO
+from hil.stream_hosts import start_streams
+
+RATES = {"/serial/mti/device_to_host": 100.0, "/serial/encoders/device_to_host": 250.0,
+         "/serial/laser/device_to_host": 40.0, "/serial/stargazer/device_to_host": 10.0,
+         "/kinect/depth": 30.0}
+DURATION = 2.5
+
+
+def lockstep_run(tmp: Path, name: str, seed: int, duration: float = DURATION) -> Path:
+    spec = rigfile.load(seed=seed, duration=duration)
+    mcap = tmp / f"{name}.mcap"
+    work = tmp / name
+    work.mkdir()
+    with Rig(spec, SCENARIO, work, mcap) as rig:
+        host = start_streams(rig.ports())
+        rig.run()
+        assert host is not None
+        host.close()
+    return mcap
+
+
+def by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    with path.open("rb") as f:
+        for _s, ch, m in make_reader(f).iter_messages(log_time_order=True):
+            out[ch.topic].append((m.log_time, m.data))
+    return out
+
+
+def digests(topics: dict[str, list[tuple[int, bytes]]], before: float = 1e9) -> dict[str, str]:
+    """Per device topic: sha256 over (log time, record) of everything before `before` s."""
+    out = {}
+    for topic, msgs in topics.items():
+        if topic.startswith(("/serial/", "/can/", "/kinect/")):
+            h = hashlib.sha256()
+            for t, data in msgs:
+                if t < before * 1e9:
+                    h.update(t.to_bytes(8, "little") + data)
+            out[topic] = h.hexdigest()
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    tmp = tmp_path_factory.mktemp("rig")
+    return {"a": lockstep_run(tmp, "a", 3), "b": lockstep_run(tmp, "b", 3),
+            "other": lockstep_run(tmp, "other", 4, 1.0)}
+
+
+@pytest.mark.slow
+def test_every_device_is_recorded_at_its_rate_in_sample_time(runs: dict[str, Path]) -> None:
+    topics = by_topic(runs["a"])
+    for topic, rate in RATES.items():
+        t = np.array([lt for lt, _ in topics[topic]]) / 1e9
+        late = t[t >= 1.0]  # every stream is running by 1 s (the MTi wakes up at 0.6 s)
+        assert np.median(np.diff(late)) == pytest.approx(1 / rate, rel=1e-3), topic
+        assert abs(len(late) - (DURATION - 1.0) * rate) <= 1, topic
+    # the host's commands are recorded too, and the CAN bus carries the scripted master's cycle at 50 Hz
+    assert json.loads(topics["/serial/laser/host_to_device"][0][1])["port"] == "laser"
+    syncs = [t for t, d in topics["/can/can0"] if json.loads(d)["arbitration_id"] == 0x080]
+    assert np.median(np.diff(syncs)) == pytest.approx(0.02e9, rel=1e-6)
+    assert {"/tf", "/truth/robot", "/truth/state", "/truth/laser", "/faults/schedule"} <= topics.keys()
+    # the robot moved: the drives turned the wheels from the scripted command over CAN
+    last = json.loads(topics["/truth/state"][-1][1])
+    assert last["robot"]["y"] > 1.5 + 0.2 and last["wheels"]["left"]["speed"] > 1.0
+
+
+@pytest.mark.slow
+def test_the_recording_reads_back_in_the_typescript_reader(runs: dict[str, Path]) -> None:
+    topics = by_topic(runs["a"])
+    out = subprocess.run(["node", str(ROOT / "ci" / "mcap-js" / "summary.mjs"), str(runs["a"])],
+                         capture_output=True, text=True, timeout=60, check=True)
+    ts = json.loads(out.stdout)
+    assert {t: v["count"] for t, v in ts["topics"].items()} == {t: len(m) for t, m in topics.items()}
+    assert ts["topics"]["/kinect/depth"]["schema"] == "foxglove.RawImage"
+    assert ts["topics"]["/tf"]["schema"] == "foxglove.FrameTransform"
+
+
+@pytest.mark.slow
+def test_the_same_seed_gives_bit_identical_device_bytes(runs: dict[str, Path]) -> None:
+    a, b, other = (digests(by_topic(runs[k]), before=1.0) for k in ("a", "b", "other"))
+    assert a == b
+    assert len(a) >= 7  # five devices' output, the hosts' commands, the CAN bus
+    assert a["/serial/mti/device_to_host"] != other["/serial/mti/device_to_host"]  # the seed matters
+    assert digests(by_topic(runs["a"])) == digests(by_topic(runs["b"]))  # and over the whole run
+
+
+MIXED = """
+[world]
+duration = {duration}
+[clock]
+mode = "realtime"
+[recorder]
+out = "{out}"
+[devices.mti]
+mode = "emulated"
+[devices.encoders]
+mode = "real"
+port = "/dev/ttyUSB1"
+[devices.laser]
+mode = "real"
+port = "socket://192.168.0.10:10940"
+[devices.stargazer]
+mode = "real"
+port = "/dev/ttyUSB0"
+[devices.kinect]
+mode = "real"
+uri = "freenect://0"
+[devices.drives]
+mode = "real"
+[devices.drives.can]
+interface = "slcan"
+channel = "/dev/ttyACM0"
+bitrate = 1000000
+"""
+
+MTI_HOST = """
+import json, sys, time
+from core.drivers.mti import MtiDriver
+drv = MtiDriver.open(sys.argv[1])
+info = drv.configure()
+samples = []
+end = time.monotonic() + float(sys.argv[2])
+while time.monotonic() < end:
+    samples += drv.read()
+print(json.dumps({"rate": info.rate_hz, "n": len(samples), "gaps": drv.stats.gaps,
+                  "bad": drv.decoder.stats.bad_checksum, "malformed": drv.stats.malformed,
+                  "dt": [b.t - a.t for a, b in zip(samples, samples[1:])],
+                  "g": [sum(v * v for v in s.acc) ** 0.5 for s in samples]}))
+"""
+
+
+@pytest.mark.slow
+def test_a_host_process_reads_a_correct_stream_from_a_mixed_rig(tmp_path: Path) -> None:
+    env = tmp_path / "mixed.toml"
+    env.write_text(MIXED.format(duration=4.0, out=tmp_path))
+    spec = rigfile.load(env)
+    assert [n for n, d in spec.devices.items() if d.emulated] == ["mti"]
+    work = tmp_path / "work"
+    work.mkdir()
+    with Rig(spec, SCENARIO, work, tmp_path / "mixed.mcap") as rig:
+        assert rig.ports().keys() == {"mti"} and rig.hub is None  # real devices: not emulated, not fed
+        cfg = core_config(rig)
+        assert cfg["laser"]["port"] == "socket://192.168.0.10:10940"
+        assert cfg["drives"]["can"]["interface"] == "slcan"
+        host = subprocess.Popen([sys.executable, "-c", MTI_HOST, rig.ports()["mti"], "2.0"],
+                                stdout=subprocess.PIPE, text=True, env=project_env())
+        rig.run()
+        out, _ = host.communicate(timeout=30)
+    got = json.loads(out)
+    assert got["rate"] == pytest.approx(100.0) and got["n"] >= 150
+    assert got["gaps"] == got["bad"] == got["malformed"] == 0
+    assert np.allclose(got["dt"], 0.01, atol=1e-6)  # device time: every sample, none lost
+    assert np.median(got["g"]) == pytest.approx(9.81, abs=0.5)  # the handle feels gravity
+
+
+@pytest.mark.parametrize(("table", "values", "key"), [
+    ("world", {"floor": "ice"}, "world.floor"),
+    ("world", {"seeed": 1}, "world.seeed"),
+    ("devices.mti", {"mode": "emulated", "model": "mti-9"}, "devices.mti.model"),
+    ("devices.laser", {"mode": "real"}, "devices.laser.port"),
+    ("devices.laser", {"mode": "emulated", "transport": "wifi"}, "devices.laser.transport"),
+    ("devices.drives", {"mode": "real", "can": 3}, "devices.drives.can"),
+    ("devices.drives", {"mode": "real", "can": {"channel": "can0"}}, "devices.drives.can.interface"),
+    ("devices.sonar", {"mode": "real"}, "devices.sonar"),
+    ("clock", {"mode": "fast"}, "clock.mode"),
+    ("recorder", {"chunk_size": 10}, "recorder.chunk_size"),
+])
+def test_rig_file_errors_name_the_file_and_the_key(tmp_path: Path, table: str, values: dict,
+                                                   key: str) -> None:
+    data = tomllib.loads(rigfile.DEFAULT_PATH.read_text())
+    *parents, name = table.split(".")
+    node = data
+    for p in parents:
+        node = node[p]
+    node[name] = values  # replaces the default's table
+    path = tmp_path / "bad.toml"
+    path.write_text(to_toml(data))
+    with pytest.raises(ConfigError) as err:
+        rigfile.load(path)
+    assert err.value.file == str(path) and err.value.key == key
+
+
+def test_a_missing_device_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "rig.toml"
+    path.write_text(rigfile.DEFAULT_PATH.read_text().replace('[devices.kinect]\nmode = "emulated"\n', ""))
+    with pytest.raises(ConfigError, match=r"devices\.kinect: missing"):
+        rigfile.load(path)
+
+
+@pytest.mark.slow
+def test_lead_hil_run_walk_writes_the_recording(tmp_path: Path) -> None:
+    done = subprocess.run(lead_hil("run", "walk", "--seed", "2", "--duration", "1", "--out", str(tmp_path)),
+                          capture_output=True, text=True, timeout=120, env=project_env())
+    assert done.returncode == 0, done.stderr
+    mcap = tmp_path / "walk-seed2.mcap"
+    assert f"wrote {mcap}" in done.stdout
+    topics = by_topic(mcap)
+    assert len(topics["/serial/encoders/device_to_host"]) == 250 and topics["/can/can0"]
+
+
+def test_lead_hil_run_refuses_a_bad_rig_file(tmp_path: Path) -> None:
+    bad = tmp_path / "rig.toml"
+    bad.write_text(rigfile.DEFAULT_PATH.read_text().replace('floor = "flat"', "floor = 3"))
+    done = subprocess.run(lead_hil("run", "walk", "--env", str(bad)), capture_output=True, text=True,
+                          timeout=60, env=project_env())
+    assert done.returncode == 2 and f"{bad}: world.floor: expected a string" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_the_core_wait_reports_cycles_nobody_answered(tmp_path: Path) -> None:
+    env = tmp_path / "wait.toml"
+    env.write_text(rigfile.DEFAULT_PATH.read_text().replace("wait_for_core = false", "wait_for_core = true")
+                   .replace("core_timeout = 2.0", "core_timeout = 0.01"))
+    spec = rigfile.load(env, duration=0.1)
+    work = tmp_path / "work"
+    work.mkdir()
+    with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
+        assert rig.master is None  # the core is the master: the rig sends no commands of its own
+        report = rig.run()
+    assert report.cycles_waited == 5 and report.core_timeouts == [1, 2, 3, 4, 5]
+    assert json.loads(by_topic(tmp_path / "wait.mcap")["/rig/core_wait"][0][1])["timeouts"] == [1, 2, 3, 4, 5]
+
