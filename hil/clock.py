@@ -31,6 +31,9 @@ class LockstepClock:
             if t > self._t:
                 self._t = t
 
+    def start(self) -> None:
+        """The run begins at the current time."""
+
     def lateness(self) -> float:
         """How far behind its schedule the loop is (s of wall time); always 0 in lockstep."""
         return 0.0
@@ -42,6 +45,10 @@ class RealtimeClock(LockstepClock):
     def __init__(self) -> None:
         super().__init__()
         self._wall0 = time.monotonic()  # the pacing itself is the wall clock's only use
+
+    def start(self) -> None:
+        """Wall time now is the current rig time (a run may start long after the rig was built)."""
+        self._wall0 = time.monotonic() - self.now()
 
     def advance(self, t: float) -> None:
         deadline = self._wall0 + t

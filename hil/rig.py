@@ -117,6 +117,7 @@ class Rig:
         self.recorder = TimedRecorder(mcap, self.profile, chunk_size=spec.chunk_size)
         self.world = World(self.desc, floor=spec.floor, seed=spec.seed, policy=scenario.policy(spec))
         self.truth = TruthCache(self.world, self.profile, self.recorder)
+        self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
         self.links: list[SerialLink] = []
         self.hub: CanHub | None = None
         self.drives: list[DriveNode] = []
@@ -212,6 +213,7 @@ class Rig:
         next_truth = 0.0
         next_cycle = 1
         report = RunReport(end, {})
+        clock.start()
         while True:
             t_phys = world.t + world.dt
             due = [n for n in (link.device.next_event() for link in self.links) if n is not None]

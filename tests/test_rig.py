@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import hashlib
 import json
+import socket
 import subprocess
 import sys
+import threading
+import time
 import tomllib
 from collections import defaultdict
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 from mcap.reader import make_reader
@@ -21,7 +25,7 @@ from hil import rigfile
 from hil.core_config import core_config, to_toml
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
-from hil.stream_hosts import start_streams
+from hil.stream_hosts import LASER_MD, start_streams
 
 RATES = {"/serial/mti/device_to_host": 100.0, "/serial/encoders/device_to_host": 250.0,
          "/serial/laser/device_to_host": 40.0, "/serial/stargazer/device_to_host": 10.0,
@@ -244,3 +248,56 @@ def test_the_core_wait_reports_cycles_nobody_answered(tmp_path: Path) -> None:
     assert report.cycles_waited == 5 and report.core_timeouts == [1, 2, 3, 4, 5]
     assert json.loads(by_topic(tmp_path / "wait.mcap")["/rig/core_wait"][0][1])["timeouts"] == [1, 2, 3, 4, 5]
 
+
+
+def test_the_lockstep_rig_stops_at_each_cycle_until_the_core_answers(tmp_path: Path) -> None:
+    env = tmp_path / "wait.toml"
+    env.write_text(rigfile.DEFAULT_PATH.read_text().replace("wait_for_core = false", "wait_for_core = true"))
+    spec = rigfile.load(env, duration=0.2)
+    work = tmp_path / "work"
+    work.mkdir()
+    cycles = round(0.2 * 50)
+    with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
+        done = threading.Event()
+
+        def core() -> None:  # a master in its own connection, answering more slowly than the rig runs
+            with can.Bus(**rig.can_options()) as bus:
+                for _ in range(cycles):
+                    time.sleep(0.05)
+                    for cob in (0x201, 0x202, 0x080):
+                        bus.send(can.Message(arbitration_id=cob, data=b"" if cob == 0x080 else bytes(6),
+                                             is_extended_id=False))
+            done.set()
+
+        threading.Thread(target=core, daemon=True).start()
+        report = rig.run()
+        assert done.wait(10)
+    assert report.cycles_waited == cycles and report.core_timeouts == []
+    frames = [json.loads(d) | {"t": t / 1e9} for t, d in by_topic(tmp_path / "wait.mcap")["/can/can0"]]
+    syncs = [f["t"] - f["wire_time"] for f in frames if f["arbitration_id"] == 0x080]
+    # each cycle's frames went on the wire while time stood at its boundary T_k = k / 50 s (the SYNC
+    # after the two RPDOs, so it starts their wire times later)
+    assert np.allclose(np.array(syncs) - np.arange(1, cycles + 1) * 0.02, syncs[0] - 0.02, atol=1e-9)
+    assert 0 < syncs[0] - 0.02 < 0.001
+
+
+def test_the_laser_s_ethernet_variant_serves_scip_on_tcp(tmp_path: Path) -> None:
+    data = tomllib.loads(rigfile.DEFAULT_PATH.read_text())
+    data["devices"]["laser"]["transport"] = "ethernet"
+    env = tmp_path / "eth.toml"
+    env.write_text(to_toml(data))
+    spec = rigfile.load(env, duration=0.3)
+    work = tmp_path / "work"
+    work.mkdir()
+    with Rig(spec, SCENARIO, work, tmp_path / "eth.mcap") as rig:
+        url = rig.ports()["laser"]
+        assert url.startswith("socket://127.0.0.1:")
+        host, port = url.removeprefix("socket://").split(":")
+        with socket.create_connection((host, int(port))) as s:
+            s.sendall(LASER_MD)  # waits in the kernel: the rig's first step accepts and reads it
+            rig.run()
+            s.settimeout(5)
+            got = b""
+            while got.count(b"\n\n") < 1 + 10:  # the echo, then 0.3 s of scans at 40 Hz (the 1st at 25 ms)
+                got += s.recv(65536)
+    assert got.startswith(LASER_MD[:-1] + b"\n00P\n")

@@ -1,0 +1,134 @@
+"""The rig's speed and timing: every device emulated, its stream started, the walk scenario.
+
+1. Lockstep: the real-time factor (world seconds per wall second) and each part's share of the wall
+   time (physics, depth, laser, emulators, hub, recorder, ...; hil.profile, exclusive times).
+2. Real time: the MTi's period as a host process sees it (wall time of each MTData message's arrival
+   at the pty's other end, first second of measurement skipped): median, p99 of |period - 10 ms|, max.
+The machine is shared: quote the figures with its load (printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from firmware_emulators.imu_model import AT_REST
+from firmware_emulators.mti import MtiEmulator
+from hil import rigfile
+from hil.clock import RealtimeClock
+from hil.pty import PtyPort
+from hil.realtime import run_serial_realtime
+from hil.rig import Rig, RunReport
+from hil.scenarios.walk import SCENARIO
+from hil.stream_hosts import start_streams
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The host: reads the MTi's pty and stamps every whole Xbus message with the wall time it arrived.
+HOST = """
+import json, os, select, sys, termios, time, tty
+from core.protocols.xbus import XbusDecoder
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_NOCTTY)
+tty.setraw(fd)
+dec, stamps, end = XbusDecoder(), [], time.monotonic() + float(sys.argv[2])
+while time.monotonic() < end:
+    if select.select([fd], [], [], 0.05)[0]:
+        now = time.monotonic()
+        stamps += [now] * len(dec.feed(os.read(fd, 4096)))
+print(json.dumps(stamps))
+"""
+
+
+def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[float]]:
+    spec = rigfile.load(duration=duration, realtime=realtime)
+    work = Path(tempfile.mkdtemp(prefix="bench-rig-"))
+    rig = Rig(spec, SCENARIO, work, work / "run.mcap")
+    try:
+        host = None
+        if realtime:
+            host = mti_host(rig.ports()["mti"], duration + 2)
+            time.sleep(1.0)  # the host has opened the pty
+        kinect = start_streams(rig.ports())
+        t0 = time.perf_counter()
+        report = rig.run()
+        wall = time.perf_counter() - t0
+        if kinect is not None:
+            kinect.close()
+        stamps = json.loads(host.communicate(timeout=duration + 30)[0]) if host is not None else []
+    finally:
+        rig.close()
+    return rig, report, wall, stamps
+
+
+def mti_host(path: str, seconds: float) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-c", HOST, path, str(seconds)], stdout=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def jitter(stamps: list[float]) -> str:
+    t = np.array(stamps)
+    period = np.diff(t[t >= t[0] + 1.0]) * 1e3
+    err = np.abs(period - 10.0)
+    return (f"median {np.median(period):.3f} ms, jitter p99 {np.percentile(err, 99):.3f} ms, "
+            f"max {err.max():.3f} ms over {len(period)} periods")
+
+
+def baseline(duration: float) -> list[float]:
+    """The MTi alone on a pty, paced by hil.realtime (as `lead-hil emulate mti`): the machine's floor."""
+    with PtyPort() as port:
+        host = mti_host(port.slave_path, duration + 1)
+        stop = threading.Event()
+        runner = threading.Thread(target=run_serial_realtime,
+                                  args=(MtiEmulator(), port, lambda t: AT_REST, stop), daemon=True)
+        runner.start()
+        time.sleep(duration)
+        stop.set()
+        runner.join()
+        return list(json.loads(host.communicate(timeout=30)[0]))
+
+
+def sleep_floor(duration: float) -> str:
+    """A bare loop waking every 10 ms as the rig's clock waits (sleep, then spin): the machine's floor."""
+    clock = RealtimeClock()
+    late = []
+    for k in range(1, round(duration / 0.01)):
+        clock.advance(k * 0.01)
+        late.append(clock.lateness())
+    d = np.array(late) * 1e3
+    return f"lateness p50 {np.median(d):.3f} ms, p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=10.0, help="s of world time per run")
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    run(False, 1.0)  # warm-up: numba's compiled kernels loaded from the cache
+    rig, _, wall, _ = run(False, args.duration)
+    print(f"lockstep, {args.duration:.0f} s of world time, depth 320x240: {wall:.2f} s wall, "
+          f"real-time factor {args.duration / wall:.2f}")
+    for part, share in rig.profile.shares().items():
+        per_s = rig.profile.seconds[part] / args.duration * 1e3
+        print(f"  {part:10s} {share * 100:5.1f} %  ({per_s:6.1f} ms per world second)")
+    _, report, _, stamps = run(True, args.duration)
+    print(f"real time, {args.duration:.0f} s: the loop fell at most {report.max_lateness * 1e3:.2f} ms "
+          "behind the wall clock")
+    print(f"  MTi period at the host, the rig:          {jitter(stamps)} (target p99 <= 0.5 ms)")
+    print(f"  MTi period at the host, the MTi alone:    {jitter(baseline(args.duration))} "
+          "(hil.realtime, as `lead-hil emulate mti`)")
+    print(f"  a bare 10 ms wake-up loop (RealtimeClock): {sleep_floor(args.duration)}")
+
+
+if __name__ == "__main__":
+    main()
