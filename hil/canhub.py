@@ -233,7 +233,9 @@ class CanHub:
             c = self._clients[client]
             c.state = state
             if state is not NodeState.ERROR_ACTIVE:
-                c.out.append(self._error_text(self.now()))
+                t = self.now()
+                self._tell(c, self._error_text(t), BusFrame(next(self._seq), 0, 0, False, b"", t, t, t,
+                                                             Fate.RELAYED, True))
         self._wake()
 
     def error_frame(self) -> None:
@@ -242,11 +244,12 @@ class CanHub:
             t = max(self.now(), self._bus_free)
             end = t + 14 / self.bitrate  # 6 dominant flag bits + 8 delimiter bits
             self._bus_free = end
+            frame = BusFrame(next(self._seq), 0, 0, False, b"", t, t, end, Fate.RELAYED, True)
             text = self._error_text(end)
             for c in self._clients.values():
                 if c.state is not NodeState.BUS_OFF:
-                    c.out.append(text)
-            self._record(BusFrame(next(self._seq), 0, 0, False, b"", t, t, end, Fate.RELAYED, True))
+                    self._tell(c, text, frame)
+            self._record(frame)
         self._wake()
 
     def attach(self) -> LocalNode:
@@ -457,11 +460,16 @@ class CanHub:
                          Fate.CORRUPTED if corrupted else Fate.RELAYED, corrupted)
         for c in self._clients.values():
             if c.raw and c.state is not NodeState.BUS_OFF and (corrupted or c.number != p.sender):
-                if c.sock is None:
-                    c.inbox.append(frame)
-                else:
-                    c.out.append(text)
+                self._tell(c, text, frame)
         self._record(frame)
+
+    @staticmethod
+    def _tell(c: _Client, text: str, frame: BusFrame) -> None:
+        """Deliver to a client: socketcand text for a socket client, the frame for an in-process node."""
+        if c.sock is None:
+            c.inbox.append(frame)
+        else:
+            c.out.append(text)
 
     def _error_text(self, t: float) -> str:
         return f"< error 20000000 {t:.6f} >"
