@@ -28,6 +28,7 @@ from firmware_emulators.mti import MtiEmulator
 from firmware_emulators.stargazer import StarGazer
 from firmware_emulators.utm30lx import Utm30lx
 from hil import truth_adapters as ta
+from hil.bus_listener import BusListener
 from hil.canhub import BusFrame, CanHub, Fate, bus_config
 from hil.clock import LockstepClock, RealtimeClock
 from hil.cycle_wait import CycleWait
@@ -123,6 +124,7 @@ class Rig:
         self.drives: list[DriveNode] = []
         self.master: ScriptedMaster | None = None
         self.cycle_wait: CycleWait | None = None
+        self.listener: BusListener | None = None  # a real bus, recorded
         self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
         try:
             self._build()
@@ -168,6 +170,10 @@ class Rig:
                                          self.recorder, str(sock.path), render=tr.depth))
         if spec.emulated("drives"):
             self._build_can()
+        elif spec.devices["drives"].options["record"]:
+            where = spec.devices["drives"].where
+            assert isinstance(where, dict)
+            self.listener = BusListener(where, self.recorder, self.clock.now)
 
     def _build_can(self) -> None:
         d = self.desc
@@ -298,6 +304,9 @@ class Rig:
         if self.hub is not None:
             self.hub.stop()
             self.hub = None
+        if self.listener is not None:
+            self.listener.close()
+            self.listener = None
         for link in self.links:
             link.port.close()
         self.links = []

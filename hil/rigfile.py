@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from core.config import Section
+from hil.bus_listener import SHARED
 from firmware_emulators.mti import MODELS
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
@@ -57,8 +58,12 @@ def _device(sec: Section, name: str) -> DeviceSpec:
         elif name == "drives":
             can = sec.table("can")
             options = {k: can.raw(k) for k in list(can.keys())}
-            can.text("interface")  # python-can needs at least the interface
-            spec = DeviceSpec(name, False, options)
+            interface = can.text("interface")  # python-can needs at least the interface
+            record = sec.flag("record", False)
+            if record and interface not in SHARED:
+                raise sec.error("record", f"a {interface} bus is the core's alone; only "
+                                          f"{', '.join(SHARED)} buses can be listened to")
+            spec = DeviceSpec(name, False, options, {"record": record})
         else:
             spec = DeviceSpec(name, False, sec.text("port"))
     elif name == "mti":

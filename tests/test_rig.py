@@ -301,3 +301,29 @@ def test_the_laser_s_ethernet_variant_serves_scip_on_tcp(tmp_path: Path) -> None
             while got.count(b"\n\n") < 1 + 10:  # the echo, then 0.3 s of scans at 40 Hz (the 1st at 25 ms)
                 got += s.recv(65536)
     assert got.startswith(LASER_MD[:-1] + b"\n00P\n")
+
+
+def test_a_real_shared_bus_is_recorded_and_an_adapter_is_left_to_the_core(tmp_path: Path) -> None:
+    data = tomllib.loads(rigfile.DEFAULT_PATH.read_text())
+    data["devices"]["drives"] = {"mode": "real", "record": True,
+                                 "can": {"interface": "virtual", "channel": f"rig-{tmp_path.name}"}}
+    env = tmp_path / "bus.toml"
+    env.write_text(to_toml(data))
+    spec = rigfile.load(env, duration=0.05)
+    work = tmp_path / "work"
+    work.mkdir()
+    with Rig(spec, SCENARIO, work, tmp_path / "bus.mcap") as rig, \
+            can.Bus(interface="virtual", channel=f"rig-{tmp_path.name}") as drive:
+        assert rig.hub is None and rig.listener is not None
+        for i in range(3):  # a real drive's boot-up messages
+            drive.send(can.Message(arbitration_id=0x701 + i, data=b"\x00", is_extended_id=False))
+        deadline = time.monotonic() + 5
+        while rig.listener.received < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        rig.run()
+    ids = [json.loads(d)["arbitration_id"] for _, d in by_topic(tmp_path / "bus.mcap")["/can/can0"]]
+    assert ids == [0x701, 0x702, 0x703]
+    data["devices"]["drives"]["can"] = {"interface": "slcan", "channel": "/dev/ttyACM0"}
+    env.write_text(to_toml(data))
+    with pytest.raises(ConfigError, match="record: a slcan bus is the core's alone"):
+        rigfile.load(env)
