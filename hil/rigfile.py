@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from core.config import Section
-from hil.bus_listener import SHARED
 from firmware_emulators.mti import MODELS
+from hil.bus_listener import SHARED
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
 SERIAL_DEVICES = ("mti", "encoders", "laser", "stargazer")
