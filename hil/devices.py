@@ -93,7 +93,6 @@ class DriveNode:
 
     drive: Cia402Drive
     node: LocalNode
-    mirrored: bool  # the right motor is mounted mirrored (docs/can.md)
 
     def step(self, t: float, wheel_speed: float, load: float) -> None:
         """Frames delivered by t in, the world's wheel state in, its frames out onto the bus.

@@ -183,7 +183,7 @@ class Rig:
         params = MotorParams(rated_power=d.motor.rated_power, rated_torque=d.motor.rated_torque,
                              peak_torque=d.motor.peak_torque, max_speed_rpm=d.motor.max_speed_rpm,
                              encoder_counts=d.motor.encoder_counts, gear_ratio=d.base.gear_ratio)
-        self.drives = [DriveNode(Cia402Drive(n, params), self.hub.attach(), mirrored=(n == NODES[1]))
+        self.drives = [DriveNode(Cia402Drive(n, params), self.hub.attach())
                        for n in NODES]
         local = {dn.node.number for dn in self.drives}
         if self.spec.wait_for_core:
@@ -214,6 +214,7 @@ class Rig:
 
     # -- running ----------------------------------------------------------------------------------------
     def run(self, duration: float | None = None) -> RunReport:
+        """Run until world time `duration` (default: the rig file's), every event up to it included."""
         end = self.spec.duration if duration is None else duration
         world, clock, prof = self.world, self.clock, self.profile
         next_truth = 0.0

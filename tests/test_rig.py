@@ -260,10 +260,14 @@ def test_the_lockstep_rig_stops_at_each_cycle_until_the_core_answers(tmp_path: P
     with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
         done = threading.Event()
 
-        def core() -> None:  # a master in its own connection, answering more slowly than the rig runs
+        def core() -> None:
+            """A master on its own connection that answers cycle k once the rig's time has reached T_k
+            (as the core does once its inputs are complete) and then takes its time over it."""
             with can.Bus(**rig.can_options()) as bus:
-                for _ in range(cycles):
-                    time.sleep(0.05)
+                for k in range(1, cycles + 1):
+                    while rig.clock.now() < k * 0.02 - 1e-9:
+                        time.sleep(0.001)
+                    time.sleep(0.01)  # the rig must not move on meanwhile
                     for cob in (0x201, 0x202, 0x080):
                         bus.send(can.Message(arbitration_id=cob, data=b"" if cob == 0x080 else bytes(6),
                                              is_extended_id=False))
