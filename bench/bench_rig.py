@@ -80,7 +80,8 @@ def jitter(stamps: list[float]) -> str:
     t = np.array(stamps)
     period = np.diff(t[t >= t[0] + 1.0]) * 1e3
     err = np.abs(period - 10.0)
-    return (f"median {np.median(period):.3f} ms, jitter p99 {np.percentile(err, 99):.3f} ms, "
+    return (f"median {np.median(period):.3f} ms, jitter p50 {np.median(err):.3f} ms, p90 "
+            f"{np.percentile(err, 90):.3f} ms, p99 {np.percentile(err, 99):.3f} ms, "
             f"max {err.max():.3f} ms over {len(period)} periods")
 
 
@@ -106,7 +107,7 @@ def sleep_floor(duration: float) -> str:
         clock.advance(k * 0.01)
         late.append(clock.lateness())
     d = np.array(late) * 1e3
-    return f"lateness p50 {np.median(d):.3f} ms, p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms"
+    return f"lateness p50 {np.median(d):.3f} ms, p90 {np.percentile(d, 90):.3f} ms, p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms"
 
 
 def main() -> None:
@@ -120,7 +121,7 @@ def main() -> None:
           f"real-time factor {args.duration / wall:.2f}")
     for part, share in rig.profile.shares().items():
         per_s = rig.profile.seconds[part] / args.duration * 1e3
-        print(f"  {part:10s} {share * 100:5.1f} %  ({per_s:6.1f} ms per world second)")
+        print(f"  {part:18s} {share * 100:5.1f} %  ({per_s:6.1f} ms per world second)")
     _, report, _, stamps = run(True, args.duration)
     print(f"real time, {args.duration:.0f} s: the loop fell at most {report.max_lateness * 1e3:.2f} ms "
           "behind the wall clock")

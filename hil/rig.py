@@ -258,14 +258,15 @@ class Rig:
         return report
 
     def _serial_step(self, t: float) -> None:
-        with self.profile.part("emulators"):
-            out = []
-            for i, link in enumerate(self.links):
+        out = []
+        for i, link in enumerate(self.links):
+            with self.profile.part(f"emulator {link.name}"):
                 link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
-            out.sort(key=lambda x: (x[0], x[1]))  # emissions written in time order across devices
-            for _, i, e in out:
+        out.sort(key=lambda x: (x[0], x[1]))  # emissions written in time order across devices
+        for _, i, e in out:
+            with self.profile.part(f"emulator {self.links[i].name}"):
                 self.links[i].write(e)
 
     def _can_step(self, t: float) -> None:

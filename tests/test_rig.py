@@ -12,6 +12,7 @@ import threading
 import time
 import tomllib
 from collections import defaultdict
+from functools import partial
 from pathlib import Path
 
 import can
@@ -22,7 +23,9 @@ from mcap.reader import make_reader
 from conftest import ROOT, lead_hil, project_env
 from core.config import ConfigError
 from hil import rigfile
+from hil.canhub import BusFrame, Fate
 from hil.core_config import core_config, to_toml
+from hil.cycle_wait import CycleWait
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
 from hil.stream_hosts import LASER_MD, start_streams
@@ -331,3 +334,17 @@ def test_a_real_shared_bus_is_recorded_and_an_adapter_is_left_to_the_core(tmp_pa
     env.write_text(to_toml(data))
     with pytest.raises(ConfigError, match="record: a slcan bus is the core's alone"):
         rigfile.load(env)
+
+
+@pytest.mark.parametrize("order", [(0x201, 0x202, 0x080), (0x080, 0x202, 0x201)])
+def test_a_cycle_is_answered_by_both_rpdos_and_a_sync_in_either_order(order: tuple[int, ...]) -> None:
+    wait = CycleWait((1, 2), local={1})
+    frame = partial(BusFrame, 0, 2, extended=False, data=b"", arrival=0.0, start=0.0, end=0.0,
+                    fate=Fate.RELAYED)
+    wait.record(BusFrame(0, 1, 0x080, False, b"", 0.0, 0.0, 0.0, Fate.RELAYED))  # the rig's own node
+    for cob in order[:2]:
+        wait.record(frame(can_id=cob))
+    assert wait.answered == 0 and not wait.wait(1, timeout=0.0) and wait.timeouts == [1]
+    wait.record(frame(can_id=order[2]))
+    wait.record(frame(can_id=0x181))  # a TPDO: not part of the answer
+    assert wait.answered == 1 and wait.wait(1, timeout=0.0)
