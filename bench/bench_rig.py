@@ -107,7 +107,8 @@ def sleep_floor(duration: float) -> str:
         clock.advance(k * 0.01)
         late.append(clock.lateness())
     d = np.array(late) * 1e3
-    return f"lateness p50 {np.median(d):.3f} ms, p90 {np.percentile(d, 90):.3f} ms, p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms"
+    return (f"lateness p50 {np.median(d):.3f} ms, p90 {np.percentile(d, 90):.3f} ms, "
+            f"p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms")
 
 
 def main() -> None:
