@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -348,3 +349,21 @@ def test_a_cycle_is_answered_by_both_rpdos_and_a_sync_in_either_order(order: tup
     wait.record(frame(can_id=order[2]))
     wait.record(frame(can_id=0x181))  # a TPDO: not part of the answer
     assert wait.answered == 1 and wait.wait(1, timeout=0.0)
+
+
+@pytest.mark.slow
+def test_a_terminated_run_still_finishes_its_recording(tmp_path: Path) -> None:
+    proc = subprocess.Popen(lead_hil("run", "walk", "--duration", "60", "--realtime", "--out", str(tmp_path)),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=project_env())
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith("kinect:"):  # the last port printed: the run is starting
+            break
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    mcap = tmp_path / "walk-seed0.mcap"
+    assert f"wrote {mcap}" in out and "real time" in out
+    topics = by_topic(mcap)  # a finished file: the summary is there, the seeking reader opens it
+    assert 50 <= len(topics["/serial/encoders/device_to_host"]) < 60 * 250
