@@ -126,6 +126,8 @@ class Rig:
         self.cycle_wait: CycleWait | None = None
         self.listener: BusListener | None = None  # a real bus, recorded
         self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
+        self._next_truth = 0.0  # world truth is recorded at the control rate
+        self._next_cycle = 1  # the next control-cycle boundary (core wait)
         try:
             self._build()
         except BaseException:
@@ -214,17 +216,16 @@ class Rig:
 
     # -- running ----------------------------------------------------------------------------------------
     def run(self, duration: float | None = None) -> RunReport:
-        """Run until world time `duration` (default: the rig file's), every event up to it included."""
+        """Run until world time `duration` (default: the rig file's), every event up to it included; a
+        later call goes on from there."""
         end = self.spec.duration if duration is None else duration
         world, clock, prof = self.world, self.clock, self.profile
-        next_truth = 0.0
-        next_cycle = 1
         report = RunReport(end, {})
         clock.start()
         while True:
             t_phys = world.t + world.dt
             due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
-            t_cycle = next_cycle * self.period if self.cycle_wait is not None else math.inf
+            t_cycle = self._next_cycle * self.period if self.cycle_wait is not None else math.inf
             t = min(t_phys, t_cycle, *due)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
@@ -234,8 +235,8 @@ class Rig:
             if t == t_cycle and self.cycle_wait is not None:
                 # The core answers cycle k with its SYNC and RPDOs while time stands at T_k.
                 with prof.part("core wait"):
-                    self.cycle_wait.wait(next_cycle, self.spec.core_timeout)
-                next_cycle += 1
+                    self.cycle_wait.wait(self._next_cycle, self.spec.core_timeout)
+                self._next_cycle += 1
                 continue
             physics = t == t_phys
             if physics:
@@ -244,14 +245,14 @@ class Rig:
             self._serial_step(t)
             if physics:
                 self._can_step(t)
-                if t >= next_truth - 1e-9:
+                if t >= self._next_truth - 1e-9:
                     self._record_truth(t)
-                    next_truth += self.period
+                    self._next_truth += self.period
         report.duration = world.t
         report.bytes_out = {link.name: link.bytes_out for link in self.links}
         report.tx_dropped = {link.name: int(getattr(link.port, "tx_dropped", 0)) for link in self.links}
         if self.cycle_wait is not None:
-            report.cycles_waited = next_cycle - 1
+            report.cycles_waited = self._next_cycle - 1
             report.core_timeouts = list(self.cycle_wait.timeouts)
             self.recorder.json("/rig/core_wait", world.t, {"cycles": report.cycles_waited,
                                                            "timeouts": report.core_timeouts})
