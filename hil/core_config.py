@@ -9,7 +9,7 @@ drivers' files). Environment the core process needs (the Kinect plugin's socket)
 
 from __future__ import annotations
 
-import json
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ from hil.openni2_folder import FOLDER, SOCKET_ENV
 from hil.rig import NODES, Rig
 
 EMULATED_KINECT_URI = "emu://kinect"
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def core_config(rig: Rig) -> dict[str, Any]:
@@ -43,13 +44,30 @@ def core_env(rig: Rig) -> dict[str, str]:
     return {SOCKET_ENV: where["kinect"]} if "kinect" in where else {}
 
 
+def _string(s: str) -> str:
+    """A TOML basic string: quote and backslash escaped, control characters (and DEL) as \\uXXXX."""
+    out = []
+    for ch in s:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _key(k: str) -> str:
+    return k if _BARE.fullmatch(k) else _string(k)
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int | float):
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v)  # a JSON string is a valid TOML basic string
+        return _string(v)
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise TypeError(f"no TOML for {v!r}")
@@ -57,11 +75,11 @@ def _value(v: Any) -> str:
 
 def to_toml(data: Mapping[str, Any], prefix: str = "") -> str:
     """Plain values first, then one [table] per mapping (what tomllib reads back as the same dict)."""
-    lines = [f"{k} = {_value(v)}" for k, v in data.items() if not isinstance(v, Mapping)]
+    lines = [f"{_key(k)} = {_value(v)}" for k, v in data.items() if not isinstance(v, Mapping)]
     out = "\n".join(lines) + ("\n" if lines else "")
     for k, v in data.items():
         if isinstance(v, Mapping):
-            name = f"{prefix}.{k}" if prefix else k
+            name = f"{prefix}.{_key(k)}" if prefix else _key(k)
             out += f"\n[{name}]\n" + to_toml(v, name)
     return out
 
