@@ -7,17 +7,20 @@ time order across all devices (`write`), and the recorder gets each chunk at its
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
+from core.protocols import scip2
 from firmware_emulators.can_device import CanFrame
 from firmware_emulators.cia402 import Cia402Drive
 from firmware_emulators.kinect import KinectEmulator
 from firmware_emulators.kinect_wire import decode_frame
 from firmware_emulators.serial_device import Emission, SerialDevice
+from firmware_emulators.utm30lx import Utm30lx
 from hil.canhub import LocalNode
 from hil.recorder import Recorder
 from hil.truth_adapters import drive_loads, kinect
@@ -88,6 +91,28 @@ class KinectLink(SerialLink):
 
 
 @dataclass
+class LaserLink(SerialLink):
+    """The laser: its bytes, and each scan it sends also as a foxglove.LaserScan on /laser/scan (what
+    the host gets, decoded by the shared SCIP 2.0 codec). Decision: error values (no echo, too near:
+    below DMIN) are recorded as inf."""
+
+    device: Utm30lx  # with the spec its scans need
+    decoder: scip2.ReplyDecoder = field(default_factory=scip2.ReplyDecoder)
+
+    def write(self, e: Emission) -> None:
+        super().write(e)
+        spec = self.device.spec
+        for scan in self.decoder.feed(e.data):
+            if isinstance(scan, scip2.Scan):
+                m = scan.measure
+                step = 2 * math.pi / spec.ares
+                mm = scan.values.astype(np.float64)
+                ranges = np.where(mm < spec.dmin, np.inf, mm / 1000.0)
+                self.recorder.laser(e.t, "/laser/scan", "laser", (m.start - spec.afrt) * step,
+                                    (m.start + (len(mm) - 1) * m.group - spec.afrt) * step, ranges)
+
+
+@dataclass
 class DriveNode:
     """One CiA 402 drive on the hub (an in-process node: the rig decides every frame's bus time)."""
 
@@ -115,4 +140,4 @@ def drive_inputs(wheels: Any) -> tuple[tuple[float, float], tuple[float, float]]
     return (wheels.left.speed, left_load), (-wheels.right.speed, right_load)
 
 
-__all__ = ["DriveNode", "KinectLink", "SerialLink", "drive_inputs"]
+__all__ = ["DriveNode", "KinectLink", "LaserLink", "SerialLink", "drive_inputs"]

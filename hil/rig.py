@@ -32,7 +32,7 @@ from hil.bus_listener import BusListener
 from hil.canhub import BusFrame, CanHub, Fate, bus_config
 from hil.clock import LockstepClock, RealtimeClock
 from hil.cycle_wait import CycleWait
-from hil.devices import DriveNode, KinectLink, SerialLink, drive_inputs
+from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs
 from hil.profile import Profile
 from hil.pty import PtyPort
 from hil.recorder import Recorder
@@ -140,7 +140,8 @@ class Rig:
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
 
     # -- building ---------------------------------------------------------------------------------------
-    def _serial(self, name: str, device: Any, truth: Callable[[], Any]) -> None:
+    def _serial(self, name: str, device: Any, truth: Callable[[], Any],
+                link: type[SerialLink] = SerialLink) -> None:
         if name == "laser" and self.spec.devices[name].options["transport"] == "ethernet":
             tcp = TcpPort("127.0.0.1", int(self.spec.devices[name].options["tcp_port"]))
             port: Any = tcp
@@ -148,7 +149,7 @@ class Rig:
         else:
             pty = PtyPort(self.workdir / f"tty-{name}")
             port, where = pty, str(pty.link)
-        self.links.append(SerialLink(name, device, port, truth, self.recorder, where))
+        self.links.append(link(name, device, port, truth, self.recorder, where))
 
     def _build(self) -> None:
         spec, seed, w, tr = self.spec, self.spec.seed, self.world, self.truth
@@ -159,7 +160,7 @@ class Rig:
             self._serial("encoders", EncoderBoard(seed=seed + 1),
                          lambda: ta.encoders(tr.get("joints", w.joints)))
         if spec.emulated("laser"):
-            self._serial("laser", Utm30lx(seed=seed + 2), tr.laser)
+            self._serial("laser", Utm30lx(seed=seed + 2), tr.laser, LaserLink)
         if spec.emulated("stargazer"):
             marks = LandmarkMap.load()
             mount = self.desc.stargazer.xyz

@@ -20,6 +20,7 @@ import can
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 from conftest import ROOT, lead_hil, project_env
 from core.config import ConfigError
@@ -33,7 +34,7 @@ from hil.stream_hosts import LASER_MD, start_streams
 
 RATES = {"/serial/mti/device_to_host": 100.0, "/serial/encoders/device_to_host": 250.0,
          "/serial/laser/device_to_host": 40.0, "/serial/stargazer/device_to_host": 10.0,
-         "/kinect/depth": 30.0}
+         "/kinect/depth": 30.0, "/laser/scan": 40.0}
 DURATION = 2.5
 
 
@@ -367,3 +368,19 @@ def test_a_terminated_run_still_finishes_its_recording(tmp_path: Path) -> None:
     assert f"wrote {mcap}" in out and "real time" in out
     topics = by_topic(mcap)  # a finished file: the summary is there, the seeking reader opens it
     assert 50 <= len(topics["/serial/encoders/device_to_host"]) < 60 * 250
+
+
+@pytest.mark.slow
+def test_the_laser_s_scans_are_recorded_as_the_host_gets_them(runs: dict[str, Path]) -> None:
+    with runs["a"].open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        sensed = [m for _s, _c, _m, m in reader.iter_decoded_messages(["/laser/scan"])]
+    with runs["a"].open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        truth = [m for _s, _c, _m, m in reader.iter_decoded_messages(["/truth/laser"])]
+    # one truth per scan, and one more at t = 0 (rendered when MD arrived, before the first scan)
+    assert len(truth) == len(sensed) + 1 and len(sensed[-1].ranges) == 1081
+    s, t = np.array(sensed[-1].ranges), np.array(truth[-1].ranges)  # the last scan and its truth
+    assert (sensed[-1].start_angle, sensed[-1].end_angle) == pytest.approx((-3 * np.pi / 4, 3 * np.pi / 4))
+    seen = np.isfinite(t) & (t < 10)
+    assert seen.sum() > 500 and np.abs(s[seen] - t[seen]).max() <= 0.031  # the sensor's +-30 mm
