@@ -59,12 +59,11 @@ def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[fl
         if realtime:
             host = mti_host(rig.ports()["mti"], duration + 2)
             time.sleep(1.0)  # the host has opened the pty
-        kinect = start_streams(rig.ports())
+        hosts = start_streams(rig.ports())
         t0 = time.perf_counter()
         report = rig.run()
         wall = time.perf_counter() - t0
-        if kinect is not None:
-            kinect.close()
+        hosts.close()
         stamps = json.loads(host.communicate(timeout=duration + 30)[0]) if host is not None else []
     finally:
         rig.close()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import os
 import socket
 import threading
-from pathlib import Path
+from dataclasses import dataclass, field
 
 from core.protocols import stargazer as sg
 from firmware_emulators.kinect_wire import Mode, encode_mode
@@ -24,13 +24,13 @@ def write_to_pty(path: str, data: bytes) -> None:
         os.close(fd)
 
 
-class KinectHost:
-    """Asks the emulated Kinect for 320x240 at 30 fps and reads (and drops) what it sends."""
+class SocketHost:
+    """A host on a stream socket (the Kinect's Unix socket, the laser's TCP port): sends the command that
+    starts the stream, then reads (and drops) what the device sends, so the rig never waits on it."""
 
-    def __init__(self, path: str | Path) -> None:
-        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        self.sock.connect(str(path))
-        self.sock.sendall(encode_mode(Mode(320, 240, 30)))
+    def __init__(self, sock: socket.socket, start: bytes) -> None:
+        self.sock = sock
+        self.sock.sendall(start)
         self.received = 0
         self._thread = threading.Thread(target=self._drain, daemon=True)
         self._thread.start()
@@ -49,11 +49,33 @@ class KinectHost:
         self.sock.close()
 
 
-def start_streams(where: dict[str, str]) -> KinectHost | None:
-    """Start the laser's and the StarGazer's streams and connect a Kinect host (`where`: device name ->
-    the rig's port for it)."""
+@dataclass
+class StreamHosts:
+    sockets: list[SocketHost] = field(default_factory=list)
+
+    def close(self) -> None:
+        for host in self.sockets:
+            host.close()
+
+
+def _unix(path: str) -> socket.socket:
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    sock.connect(path)
+    return sock
+
+
+def start_streams(where: dict[str, str]) -> StreamHosts:
+    """Start the laser's and the StarGazer's streams and the Kinect's 320x240 at 30 fps (`where`: device
+    name -> the rig's port for it, as `Rig.ports()` gives)."""
+    hosts = StreamHosts()
     if "laser" in where:
-        write_to_pty(where["laser"], LASER_MD)
+        if where["laser"].startswith("socket://"):
+            host, port = where["laser"].removeprefix("socket://").rsplit(":", 1)
+            hosts.sockets.append(SocketHost(socket.create_connection((host, int(port))), LASER_MD))
+        else:
+            write_to_pty(where["laser"], LASER_MD)
     if "stargazer" in where:
         write_to_pty(where["stargazer"], sg.command("CalcStart"))
-    return KinectHost(where["kinect"]) if "kinect" in where else None
+    if "kinect" in where:
+        hosts.sockets.append(SocketHost(_unix(where["kinect"]), encode_mode(Mode(320, 240, 30))))
+    return hosts

@@ -44,10 +44,9 @@ def lockstep_run(tmp: Path, name: str, seed: int, duration: float = DURATION) ->
     work = tmp / name
     work.mkdir()
     with Rig(spec, SCENARIO, work, mcap) as rig:
-        host = start_streams(rig.ports())
+        hosts = start_streams(rig.ports())
         rig.run()
-        assert host is not None
-        host.close()
+        hosts.close()
     return mcap
 
 

@@ -59,10 +59,10 @@ def run(args: argparse.Namespace) -> int:
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
         for name, where in rig.ports().items():
             print(f"{name}: {where}", flush=True)
-        host = start_streams(rig.ports()) if args.start_streams else None
+        hosts = start_streams(rig.ports()) if args.start_streams else None
         report = rig.run()
-        if host is not None:
-            host.close()
+        if hosts is not None:
+            hosts.close()
     print(f"wrote {mcap} ({mcap.stat().st_size} bytes, {report.duration:.2f} s of world time, "
           f"{'real time' if spec.realtime else 'lockstep'})")
     print(f"wrote {core_toml} (the core's configuration for these ports)")
