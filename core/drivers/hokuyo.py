@@ -53,8 +53,11 @@ class LaserConfig:
     @classmethod
     def load(cls, path: str | Path = DEFAULT_PATH,
              description: RobotDescription | None = None) -> LaserConfig:
-        sec = Section.load(path)
-        desc = description or load_description()
+        return cls.from_section(Section.load(path), description or load_description())
+
+    @classmethod
+    def from_section(cls, sec: Section, desc: RobotDescription) -> LaserConfig:
+        """The keys of laser.toml, from any table (the core's configuration has them under [laser])."""
         cfg = cls(port=sec.text("port"), baudrate=sec.integer("baudrate", 115200, min=1),
                   fov=desc.laser_fov, cluster=sec.integer("cluster", 1, min=1, max=99),
                   read_timeout=sec.number("read_timeout", 0.01, min=0.001, max=1.0),

@@ -87,9 +87,12 @@ class StarGazerConfig:
     @classmethod
     def load(cls, path: str | Path = DEFAULT_PATH,
              description: RobotDescription | None = None) -> StarGazerConfig:
-        sec = Section.load(path)
-        desc = description or load_description()
-        map_path = Path(path).parent / sec.text("map", "landmarks.toml")
+        return cls.from_section(Section.load(path), description or load_description(), Path(path).parent)
+
+    @classmethod
+    def from_section(cls, sec: Section, desc: RobotDescription, maps: Path) -> StarGazerConfig:
+        """The keys of stargazer.toml from any table; `map` (default landmarks.toml) is relative to `maps`."""
+        map_path = maps / sec.text("map", "landmarks.toml")
         cfg = cls(port=sec.text("port"), baudrate=sec.integer("baudrate", 115200, min=1),
                   landmarks=LandmarkMap.load(map_path),
                   mount_xy=(float(desc.stargazer.xyz[0]), float(desc.stargazer.xyz[1])),

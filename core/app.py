@@ -1,0 +1,437 @@
+"""The core's production loop: devices -> one time base -> fusion, tracker, outputs -> controller -> drives.
+
+Threads: one reader per device (core.readers) hands device-stamped samples to this main thread, which
+maps them onto the encoder board's clock (core.timebase), holds them in timestamp order and runs control
+cycle k at T_k = first + k / rate_hz when every active stream is complete up to T_k (core.cycle). A
+cycle sees exactly the samples stamped before T_k, so its result never depends on which port delivered
+first. Wall-clock time is read only for the stream-lost timeout (a port timeout) and to measure CPU.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import heapq
+import itertools
+import math
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from core.app_config import CoreConfig
+from core.controller import Command, LeadController
+from core.cycle import CycleGate
+from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample
+from core.drivers.hokuyo import HokuyoLaser, LaserScan
+from core.drivers.kinect import KinectDriver
+from core.drivers.mti import ImuSample, MtiDriver
+from core.drivers.serialport import open_port
+from core.drivers.stargazer import StarGazerDriver, StarGazerFix
+from core.drives import DifferentialDrives, DriveStatus
+from core.ekf import HandEkf
+from core.fusion import HandFusion
+from core.outputs import Output, OutputRules, Skeleton
+from core.readers import (
+    Reader,
+    Report,
+    encoder_reader,
+    kinect_reader,
+    laser_reader,
+    mti_reader,
+    stargazer_reader,
+)
+from core.telemetry import CYCLE, EVENT, Telemetry
+from core.timebase import TimeBase
+from core.upper_body import UpperBody
+
+ORDER = {"imu": 0, "encoders": 1, "kinect": 2, "laser": 3, "stargazer": 4}  # equal timestamps
+# Decision: motion needs the hand (IMU, linkage), the user (Kinect) and the obstacle view (laser); a lost
+# StarGazer does not stop the robot while h_vfh := h_c makes h_c cancel out of eq. 22.
+NEEDED_FOR_MOTION = ("imu", "encoders", "kinect", "laser")
+SKELETON_MAX_AGE = 0.2  # s of core time: an older skeleton is no skeleton (six Kinect frames)
+
+
+class StartupError(RuntimeError):
+    """A device could not be opened or configured; the message names it."""
+
+
+def _vec(a: Any) -> tuple[float, float, float]:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+@dataclass
+class StreamState:
+    period: float
+    samples: int = 0
+    newest: float = -math.inf  # master time of the newest sample
+    arrived: float = 0.0  # wall clock (monotonic) of the last report: the stream-lost port timeout
+    lost: bool = False
+    errors: int = 0
+    last_error: str = ""
+
+
+@dataclass
+class Latest:
+    body: UpperBody | None = None
+    body_t: float = -math.inf
+    scan: LaserScan | None = None
+    fix: StarGazerFix | None = None
+    encoders: EncoderSample | None = None
+    trims: int = 0
+    incomplete_linkage: int = 0  # linkage samples with an unusable channel (not given to the fusion)
+
+
+@dataclass
+class Measured:
+    cycles: int = 0
+    cpu: list[float] = field(default_factory=list)  # main-thread CPU s per cycle
+    first_wall: float = math.nan
+    last_wall: float = math.nan
+
+
+class CoreApp:
+    def __init__(self, config: CoreConfig, telemetry: Telemetry, stop: threading.Event) -> None:
+        """`stop` (set by SIGTERM/SIGINT) ends the start-up as well as the loop."""
+        self.cfg = config
+        self.stop = stop
+        self.desc = config.description
+        self.telemetry = telemetry
+        self.reports: queue.Queue[Report] = queue.Queue()
+        self.stop_readers = threading.Event()
+        self.readers: dict[str, Reader] = {}
+        self.facts: dict[str, Any] = {}
+        self.time = TimeBase()
+        self.fusion = HandFusion(self.desc)
+        self.rules = OutputRules(self.desc.user, self.desc.outputs)
+        self.controller = LeadController(self.desc.control, config.gains)
+        self.drives: DifferentialDrives | None = None
+        self.gate: CycleGate | None = None
+        self.streams: dict[str, StreamState] = {}
+        self.pending: list[tuple[float, int, int, str, Any]] = []
+        self._seq = itertools.count()
+        self.latest = Latest()
+        self.measured = Measured()
+        self.t = 0.0  # core time of the latest cycle (or the newest master sample before the first)
+        self.stalled = False
+        self._closers: list[Any] = []
+
+    # ------------------------------------------------------------------------------------- start-up
+    def event(self, what: str, **data: Any) -> None:
+        self.telemetry.publish(EVENT, self.t, {"event": what, **data})
+
+    def open(self) -> None:
+        """Drives first (their table is checked before anything opens), then the serial ports; each
+        device is configured in its reader thread. Raises ConfigError or StartupError."""
+        cfg, out, stop = self.cfg, self.reports, self.stop_readers
+        self.drives = DifferentialDrives.from_config(cfg.drives, self.desc)
+        self._closers.append(self.drives.close)
+
+        def port(key: str, url: str, baudrate: int, timeout: float) -> Any:
+            p = open_port(url, baudrate, key=key, timeout=timeout)
+            self._closers.append(p.close)
+            return p
+
+        try:
+            e = cfg.encoders
+            enc = EncoderBoardDriver(port("encoders.port", e.port, e.baudrate, e.read_timeout),
+                                     self.desc.linkage.joints, rate_hz=round(self.desc.encoder_rate_hz))
+            self._add(encoder_reader(enc, out, stop), 1.0 / self.desc.encoder_rate_hz)
+            if cfg.imu is not None:
+                i = cfg.imu
+                mti = MtiDriver(port("imu.port", i.port, i.baudrate, i.read_timeout),
+                                rate_hz=self.desc.imu_rate_hz)
+                self._add(mti_reader(mti, i.model, out, stop), 1.0 / self.desc.imu_rate_hz)
+            if cfg.laser is not None:
+                dev, lc = cfg.laser
+                laser = HokuyoLaser(port("laser.port", dev.port, dev.baudrate, dev.read_timeout), lc.fov,
+                                    cluster=lc.cluster, reply_reads=lc.reply_reads)
+                self._add(laser_reader(laser, out, stop), 0.025)  # corrected from PP's SCAN when ready
+            if cfg.stargazer is not None:
+                dev, sc = cfg.stargazer
+                sg = StarGazerDriver(port("stargazer.port", dev.port, dev.baudrate, dev.read_timeout),
+                                     sc.landmarks, sc.mount_xy, mark_type=sc.mark_type, byte_gap=sc.byte_gap,
+                                     calc_stop_tries=sc.calc_stop_tries, reply_reads=sc.reply_reads)
+                self._add(stargazer_reader(sg, out, stop), 0.1)
+        except OSError as exc:  # PortError names the key
+            raise StartupError(str(exc)) from None
+        if cfg.kinect is not None:
+            kc, k = cfg.kinect, self.desc.kinect
+            reader = kinect_reader(lambda: KinectDriver.open(kc), k.rotation, k.translation,
+                                   -float(self.desc.linkage.mount[2]), out, stop)
+            self._add(reader, 1.0 / k.rate_hz)
+
+    def load_kernels(self) -> None:
+        """Compile (first run of a checkout, ~15 s) or load the EKF's numba kernels now, on a scratch
+        filter, not inside the first control cycle while every stream queues up behind it."""
+        scratch = HandEkf(self.desc.ekf, self.desc.imu_rate_hz)
+        scratch.initialise((0.5, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        scratch.predict((0.0, 0.0, 9.8), (0.0, 0.0, 0.0), 0.01)
+        scratch.update((0.5, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+
+    def _add(self, reader: Reader, period: float) -> None:
+        self.readers[reader.stream] = reader
+        self.streams[reader.stream] = StreamState(period)
+
+    def configure(self) -> None:
+        """Start every reader (each configures its device), wait until all are ready, then the drives."""
+        self.load_kernels()
+        for reader in self.readers.values():
+            reader.start()
+        # wall clock: a bound on how long the devices may take to answer (a port timeout)
+        deadline = time.monotonic() + self.cfg.timing.startup_timeout
+        waiting = set(self.readers)
+        while waiting and not self.stop.is_set():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise StartupError(f"not configured within timing.startup_timeout = "
+                                   f"{self.cfg.timing.startup_timeout} s: {', '.join(sorted(waiting))}")
+            try:
+                r = self.reports.get(timeout=min(left, 0.1))
+            except queue.Empty:
+                continue
+            if r.kind == "fatal":
+                raise StartupError(f"{r.stream}: {r.data}")
+            if r.kind == "ready":
+                waiting.discard(r.stream)
+                self.facts[r.stream] = r.data
+                self.event("device_ready", stream=r.stream, device=r.data)
+            self._handle(r, time.monotonic())
+        imu = self.facts.get("imu")
+        if imu:
+            self.streams["imu"].period = 1.0 / float(imu["rate_hz"])
+        laser = self.facts.get("laser")
+        if laser:
+            self.streams["laser"].period = float(laser["period_ms"]) / 1000.0
+        while self.time.master_newest == -math.inf and not self.stop.is_set():  # the time base's master
+            if time.monotonic() > deadline:
+                raise StartupError("no sample from the encoder board (the time base) within "
+                                   f"timing.startup_timeout = {self.cfg.timing.startup_timeout} s")
+            self._drain(0.05)
+        if self.stop.is_set():
+            return
+        self.t = self.time.master_newest
+        assert self.drives is not None
+        self.drives.start(self.t)
+        self.event("drives_ready", drives=self._drive_state(self.drives.status()))
+        period = 1.0 / self.desc.control.rate_hz
+        self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
+        now = time.monotonic()
+        for name, s in self.streams.items():
+            self.gate.add_stream(name, s.period)
+            s.arrived = now  # a stream silent from here on is lost after timing.stream_timeout
+            if s.newest > -math.inf:
+                self.gate.observe(name, s.newest)
+
+    # -------------------------------------------------------------------------------------- reports
+    def _drain(self, timeout: float) -> None:
+        """Wait up to `timeout` for one report, then take every report already queued."""
+        try:
+            r = self.reports.get(timeout=timeout)
+        except queue.Empty:
+            return
+        now = time.monotonic()
+        while True:
+            self._handle(r, now)
+            try:
+                r = self.reports.get_nowait()
+            except queue.Empty:
+                return
+
+    def _handle(self, r: Report, now: float) -> None:
+        s = self.streams[r.stream]
+        if r.kind == "error":
+            s.errors += 1
+            s.last_error = r.data
+            return
+        if r.kind != "samples":
+            return
+        s.arrived = now
+        if s.lost:
+            s.lost = False
+            self.event("stream_back", stream=r.stream)
+        for t_dev, sample in r.data:
+            t = self.time.to_master(r.stream, t_dev)
+            if t is None:
+                continue
+            s.samples += 1
+            s.newest = max(s.newest, t)
+            heapq.heappush(self.pending, (t, ORDER[r.stream], next(self._seq), r.stream, sample))
+            if self.gate is not None:
+                self.gate.observe(r.stream, t)
+
+    def _check_lost(self, now: float) -> None:
+        assert self.gate is not None
+        for name, s in self.streams.items():
+            if not s.lost and now - s.arrived > self.cfg.timing.stream_timeout:
+                s.lost = True
+                self.gate.set_lost(name)
+                self.event("stream_lost", stream=name, silent_s=now - s.arrived, newest=s.newest)
+
+    # ---------------------------------------------------------------------------------------- cycle
+    def _release(self, until: float) -> None:
+        """Give every sample stamped before `until` to its consumer, in timestamp order."""
+        lt = self.latest
+        while self.pending and self.pending[0][0] < until:
+            t, _, _, stream, s = heapq.heappop(self.pending)
+            if stream == "imu":
+                imu: ImuSample = s
+                assert imu.acc is not None and imu.gyr is not None
+                self.fusion.add_imu(t, imu.acc, imu.gyr)
+            elif stream == "encoders":
+                enc: EncoderSample = s
+                if all(enc.ok):
+                    self.fusion.add_joints(t, enc.theta)
+                else:
+                    lt.incomplete_linkage += 1
+                for _ in range(enc.start_presses):
+                    self.rules.press_start()
+                lt.trims += enc.trim_presses
+                lt.encoders = enc
+            elif stream == "kinect":
+                lt.body, lt.body_t = s, t
+            elif stream == "laser":
+                lt.scan = s
+            else:
+                lt.fix = s
+
+    def _skeleton(self, t: float) -> Skeleton | None:
+        b = self.latest.body
+        if b is None or not b.tracked or t - self.latest.body_t > SKELETON_MAX_AGE:
+            return None
+        assert b.left_shoulder is not None and b.right_shoulder is not None and b.torso is not None
+        return Skeleton(_vec(b.left_shoulder), _vec(b.right_shoulder), _vec(b.torso))
+
+    def _hold(self, out: Output, drives_ok: bool) -> str:
+        if out.reason.value:
+            return out.reason.value
+        lost = [n for n in NEEDED_FOR_MOTION if n in self.streams and self.streams[n].lost]
+        if lost:
+            return "stream_lost:" + ",".join(lost)
+        return "" if drives_ok else "drives_not_enabled"
+
+    def cycle(self) -> None:
+        assert self.gate is not None and self.drives is not None
+        cpu0 = time.thread_time()  # measurement only: CPU per cycle for the telemetry and the report
+        t = self.t = self.gate.advance()
+        self._release(t)
+        est = self.fusion.estimate()
+        hand = est.position if est is not None else None
+        skel = self._skeleton(t)
+        trims_ok = [self.rules.press_trim(hand, skel) for _ in range(self.latest.trims)]
+        self.latest.trims = 0
+        out = self.rules.compute(hand, skel)
+        before = self.drives.status()
+        cmd = self.controller.step(out.o_s, out.o_t, out.o_d, self._hold(out, before.ok))
+        status = self.drives.cycle(t, cmd.v, cmd.omega)
+        if status.fault is not None:
+            self.controller.halt()
+        cpu = time.thread_time() - cpu0
+        m = self.measured
+        m.cycles += 1
+        m.cpu.append(cpu)
+        wall = time.monotonic()  # measurement only: the cycle rate achieved
+        m.first_wall = wall if m.cycles == 1 else m.first_wall
+        m.last_wall = wall
+        self.telemetry.publish(CYCLE, t, self._cycle_message(hand, skel, out, cmd, status, trims_ok, cpu))
+
+    def run(self) -> None:
+        """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost
+        none runs, and after timing.stream_timeout without a cycle the drives are quick-stopped."""
+        if self.gate is None or self.drives is None:
+            return  # stopped during start-up
+        stop = self.stop
+        last_cycle = time.monotonic()
+        while not stop.is_set():
+            self._drain(0.01)
+            now = time.monotonic()
+            self._check_lost(now)
+            active = any(not s.lost for s in self.streams.values())
+            while active and self.gate.ready() and not stop.is_set():
+                self.cycle()
+                last_cycle = now
+                self.stalled = False
+            if not self.stalled and now - last_cycle > self.cfg.timing.stream_timeout:
+                self.stalled = True
+                self.drives.stop()
+                self.controller.halt()
+                self.event("stalled", silent_s=now - last_cycle, waiting_on=self.gate.waiting_on(),
+                           complete={n: self.gate.complete_until(n) for n in self.streams},
+                           due=self.gate.due)
+
+    def shutdown(self) -> None:
+        """Quick stop both drives, stop the readers, close every port."""
+        if self.drives is not None and self.gate is not None:
+            self.drives.stop()
+            self.controller.halt()
+            time.sleep(0.1)  # wall clock: let the drives' TPDOs show the state they reached
+            self.event("stopped", drives=self._drive_state(self.drives.status()), **self.summary())
+        self.stop_readers.set()
+        for r in self.readers.values():
+            if r.is_alive():
+                r.join(timeout=1.0)
+        kinect = self.readers.get("kinect")
+        if kinect is not None and "driver" in kinect.held:  # type: ignore[attr-defined]
+            kinect.held["driver"].close()  # type: ignore[attr-defined]
+        for close in reversed(self._closers):
+            with contextlib.suppress(Exception):  # closing what failed must not hide the first error
+                close()
+
+    # ------------------------------------------------------------------------------------ telemetry
+    def summary(self) -> dict[str, Any]:
+        m = self.measured
+        cpu = sorted(m.cpu)
+        span = m.last_wall - m.first_wall
+        return {"cycles": m.cycles,
+                "rate_hz": (m.cycles - 1) / span if m.cycles > 1 and span > 0 else None,
+                "cpu_ms_median": 1e3 * cpu[len(cpu) // 2] if cpu else None,
+                "cpu_ms_p99": 1e3 * cpu[min(len(cpu) - 1, int(0.99 * len(cpu)))] if cpu else None}
+
+    @staticmethod
+    def _drive_state(s: DriveStatus) -> dict[str, Any]:
+        return {"ok": s.ok, "fault": s.fault,
+                "left": {"state": s.left.state, "statusword": s.left.statusword, "wheel_rad_s": s.left_speed},
+                "right": {"state": s.right.state, "statusword": s.right.statusword,
+                          "wheel_rad_s": s.right_speed}}
+
+    def _cycle_message(self, hand: Any, skel: Skeleton | None, out: Output, cmd: Command,
+                       status: DriveStatus, trims: list[bool], cpu: float) -> dict[str, Any]:
+        ekf, lt = self.fusion.ekf, self.latest
+        body = lt.body
+        g = out.geometry
+        left, right = self.drives.geometry.wheel_speeds(cmd.v, cmd.omega) if self.drives else (0.0, 0.0)
+        return {
+            "k": self.measured.cycles - 1,
+            "hand": None if hand is None else {"position": hand, "mode": self.fusion.health.mode},
+            "ekf": {"x": ekf.x, "P_diag": ekf.P.diagonal(), "health": dataclasses.asdict(self.fusion.health)},
+            "skeleton": None if body is None else {
+                "t": lt.body_t, "tracked": body.tracked, "reason": body.reason,
+                "confidence": body.confidence, "used": skel is not None,
+                "left_shoulder": body.left_shoulder, "right_shoulder": body.right_shoulder,
+                "torso": body.torso, "head": body.head},
+            "geometry": None if g is None else {"d_sh": g.d_sh, "theta_e": g.theta_e, "theta_h": g.theta_h,
+                                                "theta_v": g.theta_v},
+            "outputs": {"o_s": out.o_s, "o_t": out.o_t, "o_d": out.o_d, "reason": out.reason.value,
+                        "started": self.rules.started, "trims": trims},
+            "controller": {"p_e": cmd.p_e, "h_e": cmd.h_e, "hold": cmd.hold},
+            "command": {"v": cmd.v, "omega": cmd.omega, "left_rad_s": left, "right_rad_s": right},
+            "drives": self._drive_state(status),
+            "pose": None if lt.fix is None else {"x": lt.fix.x, "y": lt.fix.y, "h_c": lt.fix.heading,
+                                                 "landmark": lt.fix.landmark},
+            "laser": None if lt.scan is None else {"t": lt.scan.t, "nearest": _nearest(lt.scan)},
+            "streams": {n: {"lost": s.lost, "samples": s.samples, "newest": s.newest, "errors": s.errors,
+                            "last_error": s.last_error, "offset": self.time.offsets.get(n, 0.0),
+                            "counters": self.readers[n].counters()}
+                        for n, s in self.streams.items()},
+            "linkage_incomplete": lt.incomplete_linkage,
+            "cpu_ms": cpu * 1e3,
+        }
+
+
+def _nearest(scan: LaserScan) -> float | None:
+    finite = scan.ranges[scan.ranges == scan.ranges]
+    return float(finite.min()) if finite.size else None
+
+
+__all__ = ["CoreApp", "StartupError"]

@@ -1,0 +1,141 @@
+"""One reader thread per device: configure it as on the robot, then blocking reads with timeouts.
+
+Each thread hands `Report`s to the main thread through one queue: the device's identity once
+configured, its samples (device-clock timestamps, untouched), port errors. A device that cannot be
+configured reports `fatal` and the thread ends; a read that fails (an unplugged adapter) is reported,
+and the thread waits one read timeout and tries again, so a silent device costs no CPU.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import queue
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from core.drivers.encoder_board import EncoderBoardDriver
+from core.drivers.hokuyo import HokuyoLaser
+from core.drivers.kinect import KinectDriver
+from core.drivers.mti import MtiDriver
+from core.drivers.stargazer import StarGazerDriver
+from core.upper_body import UpperBodyTracker
+
+
+@dataclass(frozen=True)
+class Report:
+    stream: str
+    kind: str  # "ready" (data: dict of device facts), "samples" (data: [(t, sample)]), "error", "fatal"
+    data: Any
+
+
+class Reader(threading.Thread):
+    """`setup()` configures the device and returns its facts; `poll()` returns [(device time, sample)]."""
+
+    def __init__(self, stream: str, out: queue.Queue[Report], stop: threading.Event,
+                 setup: Callable[[], dict[str, Any]], poll: Callable[[], list[tuple[float, Any]]],
+                 counters: Callable[[], dict[str, Any]], retry: float) -> None:
+        super().__init__(name=f"reader-{stream}", daemon=True)
+        self.stream = stream
+        self.out = out
+        self.stop_event = stop
+        self.setup = setup
+        self.poll = poll
+        self.counters = counters
+        self.retry = retry
+
+    def run(self) -> None:
+        try:
+            facts = self.setup()
+        except Exception as exc:  # a driver's own error types: the report names the device
+            self.out.put(Report(self.stream, "fatal", f"{type(exc).__name__}: {exc}"))
+            return
+        self.out.put(Report(self.stream, "ready", facts))
+        while not self.stop_event.is_set():
+            try:
+                samples = self.poll()
+            except Exception as exc:
+                self.out.put(Report(self.stream, "error", f"{type(exc).__name__}: {exc}"))
+                self.stop_event.wait(self.retry)
+                continue
+            if samples:
+                self.out.put(Report(self.stream, "samples", samples))
+
+
+def stats_of(*objects: Any) -> dict[str, Any]:
+    """Counters of a driver and its decoder, as plain data for telemetry."""
+    out: dict[str, Any] = {}
+    for o in objects:
+        out.update(dataclasses.asdict(o))
+    return out
+
+
+def mti_reader(d: MtiDriver, model: str, out: queue.Queue[Report], stop: threading.Event) -> Reader:
+    def setup() -> dict[str, Any]:
+        info = d.configure()
+        if (model == "mti-300") != info.mtdata2:
+            raise RuntimeError(f"configured as {model}, but the device {info.product_code} is "
+                               f"{'an MTData2' if info.mtdata2 else 'a first-generation'} MTi")
+        return {"product": info.product_code, "device_id": f"{info.device_id:08X}",
+                "firmware": list(info.firmware), "rate_hz": info.rate_hz}
+
+    def poll() -> list[tuple[float, Any]]:
+        return [(s.t, s) for s in d.read() if s.acc is not None and s.gyr is not None]
+
+    return Reader("imu", out, stop, setup, poll, lambda: stats_of(d.stats, d.decoder.stats), 0.05)
+
+
+def encoder_reader(d: EncoderBoardDriver, out: queue.Queue[Report], stop: threading.Event) -> Reader:
+    def setup() -> dict[str, Any]:
+        ident = d.configure()
+        return {"serial": ident.serial, "firmware": list(ident.firmware), "rate_hz": d.rate_hz}
+
+    return Reader("encoders", out, stop, setup, lambda: [(s.t, s) for s in d.read()],
+                  lambda: stats_of(d.stats, d.decoder.stats), 0.05)
+
+
+def laser_reader(d: HokuyoLaser, out: queue.Queue[Report], stop: threading.Event) -> Reader:
+    def setup() -> dict[str, Any]:
+        m = d.start()
+        return {"steps": [m.start, m.end], "period_ms": d.period_ms}
+
+    return Reader("laser", out, stop, setup, lambda: [(s.t, s) for s in d.poll()],
+                  lambda: stats_of(d.stats, d.decoder.stats), 0.05)
+
+
+def stargazer_reader(d: StarGazerDriver, out: queue.Queue[Report], stop: threading.Event) -> Reader:
+    def setup() -> dict[str, Any]:
+        d.start()
+        return {"landmarks": len(d.landmarks.landmarks)}
+
+    return Reader("stargazer", out, stop, setup, lambda: [(f.t, f) for f in d.poll()],
+                  lambda: stats_of(d.stats, d.decoder.stats), 0.05)
+
+
+def kinect_reader(open_driver: Callable[[], KinectDriver], rotation: Any, translation: Any, floor_z: float,
+                  out: queue.Queue[Report], stop: threading.Event) -> Reader:
+    """The tracker runs here, on every frame as it arrives (it keeps state only from frame to frame, so
+    the result does not depend on when the main thread looks); the main thread gets the UpperBody."""
+    held: dict[str, Any] = {}
+
+    def setup() -> dict[str, Any]:
+        d = held["driver"] = open_driver()
+        held["tracker"] = UpperBodyTracker(rotation, translation, d.fov, floor_z)
+        mode = d.stream.get_video_mode()
+        return {"mode": f"{mode.resolutionX}x{mode.resolutionY}", "fov": list(d.fov)}
+
+    def poll() -> list[tuple[float, Any]]:
+        frame = held["driver"].read(timeout=0.1)
+        if frame is None:
+            return []
+        body = held["tracker"].track(frame.depth, frame.timestamp_us)  # the driver turned cropping off
+        return [(frame.timestamp_us * 1e-6, body)]
+
+    def counters() -> dict[str, Any]:
+        d = held.get("driver")
+        return {} if d is None else {"gaps": d.gaps, "gap_frames": d.gap_frames, "last_index": d.last_index}
+
+    reader = Reader("kinect", out, stop, setup, poll, counters, 0.1)
+    reader.held = held  # type: ignore[attr-defined]  # the app closes the driver after the thread ends
+    return reader
