@@ -304,12 +304,11 @@ class CoreApp:
         return Skeleton(_vec(b.left_shoulder), _vec(b.right_shoulder), _vec(b.torso))
 
     def _hold(self, out: Output, drives_ok: bool) -> str:
-        if out.reason.value:
-            return out.reason.value
+        """Why the robot must not move ("" if it may): a lost stream, then the drives, then the outputs."""
         lost = [n for n in NEEDED_FOR_MOTION if n in self.streams and self.streams[n].lost]
         if lost:
             return "stream_lost:" + ",".join(lost)
-        return "" if drives_ok else "drives_not_enabled"
+        return "drives_not_enabled" if not drives_ok else out.reason.value
 
     def cycle(self) -> None:
         assert self.gate is not None and self.drives is not None

@@ -1,0 +1,94 @@
+"""The core's configuration: the example loads, every error names the file and the key, and the entry
+point reports it in one line with a non-zero exit, no traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, project_env
+from core import app_config
+from core.config import ConfigError
+from core.timebase import TimeBase
+
+EXAMPLE = ROOT / "core" / "data" / "core.example.toml"
+
+
+def test_the_example_loads() -> None:
+    c = app_config.load(EXAMPLE)
+    assert c.imu is not None and c.imu.model == "mti-1g" and c.imu.port == "/dev/ttyUSB0"
+    assert (c.encoders.baudrate, c.encoders.model) == (460800, "mae2-board-v1")
+    assert c.laser is not None and c.laser[1].fov == c.description.laser_fov
+    assert c.stargazer is not None and len(c.stargazer[1].landmarks.landmarks) == 16
+    assert c.kinect is not None and (c.kinect.source, c.kinect.width) == ("emu://kinect", 320)
+    assert c.drives.path == "drives" and c.drives.table("can").raw("interface") == "socketcan"
+    assert c.timing.stream_timeout == 0.5
+    assert c.telemetry.socket == "/run/lead-core/telemetry.sock" and c.telemetry.mcap is None
+
+
+def write(tmp_path: Path, edit: tuple[str, str]) -> Path:
+    text = EXAMPLE.read_text()
+    assert edit[0] in text
+    p = tmp_path / "core.toml"
+    p.write_text(text.replace(*edit, 1))
+    return p
+
+
+@pytest.mark.parametrize("edit,key", [
+    (("[imu]\n", "[imu]\nbaud = 9600\n"), "imu.baud"),  # a typo is an unknown key
+    (('model = "mti-1g"', 'model = "mti-2"'), "imu.model"),
+    (("[encoders]\nmodel", "[encoder]\nmodel"), "encoders"),  # the time base is required
+    (("stream_timeout = 0.5", "stream_timeout = -1"), "timing.stream_timeout"),
+    (('description = "default"', 'description = "nowhere.toml"'), "<file>"),
+    (("speed_gain = 1.0", "speed_gain = \"fast\""), "controller.speed_gain"),
+    (('mode = "320x240"', 'mode = "1x1"'), "kinect.mode"),
+    (("cluster = 1 ", "cluster = 0 "), "laser.cluster"),
+    (('mark_type = "HLD1L"', 'mark_type = "X"'), "stargazer.mark_type"),
+])
+def test_errors_name_the_file_and_the_key(tmp_path: Path, edit: tuple[str, str], key: str) -> None:
+    with pytest.raises(ConfigError) as exc:
+        app_config.load(write(tmp_path, edit))
+    assert exc.value.key == key
+    assert exc.value.file.endswith("core.toml" if key != "<file>" else "nowhere.toml")
+
+
+def run_core(config: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "core", "--config", str(config)], cwd=ROOT,
+                          env=project_env(), capture_output=True, text=True, timeout=60)
+
+
+def test_the_entry_point_reports_a_config_error_without_a_traceback(tmp_path: Path) -> None:
+    path = write(tmp_path, ("[timing]\n", "[timing]\nstream_timout = 1.0\n"))
+    done = run_core(path)
+    assert done.returncode == 2
+    assert done.stderr.strip() == f"lead-core: configuration error: {path}: timing.stream_timout: unknown key"
+    # [drives] is checked when the bus is opened, before any other device: still file and key
+    path = write(tmp_path, ("feedback_cycles = 5", "feedback_cycles = 5\nnode = 3"))
+    done = run_core(path)
+    assert (done.returncode, done.stderr.strip()) == (
+        2, f"lead-core: configuration error: {path}: drives.node: unknown key")
+    assert "Traceback" not in done.stderr
+
+
+def test_a_bus_that_cannot_be_opened_is_named(tmp_path: Path) -> None:
+    """This machine has no kernel CAN (docs/can.md): the example's socketcan can0 cannot be opened."""
+    done = run_core(EXAMPLE)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(
+        f"lead-core: configuration error: {EXAMPLE}: drives.can: cannot open the CAN bus")
+    assert "Traceback" not in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_device_clocks_map_onto_the_encoder_clock() -> None:
+    tb = TimeBase()
+    assert tb.to_master("imu", 100.0) is None  # no master time yet: dropped and counted
+    assert tb.unmapped == {"imu": 1}
+    assert tb.to_master("encoders", 5.0) == 5.0
+    assert tb.to_master("encoders", 5.004) == 5.004
+    assert tb.to_master("imu", 100.01) == pytest.approx(5.004)  # first sample: the newest master time
+    assert tb.to_master("imu", 100.02) == pytest.approx(5.014)  # then the device's own steps, unchanged
+    assert tb.to_master("encoders", 7.0) == 7.0
+    assert tb.to_master("imu", 100.03) == pytest.approx(5.024)  # not re-anchored by arrival
