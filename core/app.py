@@ -23,6 +23,7 @@ from typing import Any
 from core.app_config import CoreConfig
 from core.controller import Command, LeadController
 from core.cycle import CycleGate
+from core.drivers.cia402 import state_name
 from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample
 from core.drivers.hokuyo import HokuyoLaser, LaserScan
 from core.drivers.kinect import KinectDriver
@@ -214,7 +215,10 @@ class CoreApp:
         self.t = self.time.master_newest
         assert self.drives is not None
         self.drives.start(self.t)
-        self.event("drives_ready", drives=self._drive_state(self.drives.status()))
+        # read back by SDO: the TPDOs carry the state only from the first cycle's SYNC on
+        self.event("drives_ready", drives={side: {"node": c.node_id, "state": state_name(c.statusword())}
+                                           for side, c in zip(("left", "right"), self.drives.clients,
+                                                              strict=True)})
         period = 1.0 / self.desc.control.rate_hz
         self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
         now = time.monotonic()
@@ -262,12 +266,18 @@ class CoreApp:
                 self.gate.observe(r.stream, t)
 
     def _check_lost(self, now: float) -> None:
+        """Declare streams silent for timing.stream_timeout lost. The cycles the lost stream held back are
+        skipped, not run in a burst: a burst would send a volley of SYNCs and make the drives' heartbeat
+        and feedback checks, which count core time and cycles, see a silence that was not there."""
         assert self.gate is not None
         for name, s in self.streams.items():
             if not s.lost and now - s.arrived > self.cfg.timing.stream_timeout:
                 s.lost = True
                 self.gate.set_lost(name)
-                self.event("stream_lost", stream=name, silent_s=now - s.arrived, newest=s.newest)
+                skipped = self.gate.due
+                self.gate.skip_to(self.time.master_newest)
+                self.event("stream_lost", stream=name, silent_s=now - s.arrived, newest=s.newest,
+                           skipped_cycles=round((self.gate.due - skipped) * self.desc.control.rate_hz))
 
     # ---------------------------------------------------------------------------------------- cycle
     def _release(self, until: float) -> None:

@@ -90,7 +90,7 @@ def bench(tmp: Path) -> Iterator[Bench]:
             "laser": {"model": "utm-30lx", "port": pts(b.runners["laser"].banner[0])},
             "stargazer": {"model": "hld1", "port": pts(b.runners["stargazer"].banner[0]), "byte_gap": 0.0},
             "kinect": {"source": "emu://kinect", "openni2": str(openni2_folder())},
-            "drives": {"eds": str(EDS_PATH), "heartbeat_timeout": 0.5, "feedback_cycles": 25,
+            "drives": {"eds": str(EDS_PATH), "heartbeat_timeout": 0.5, "feedback_cycles": 10,
                        "can": options},
             "controller": {"speed_gain": 1.0, "turn_gain": 1.5},
             "timing": {"stream_timeout": 0.5, "startup_timeout": 30.0},
