@@ -347,7 +347,7 @@ class CoreApp:
 
     def run(self) -> None:
         """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost
-        none runs, and after timing.stream_timeout without a cycle the drives are quick-stopped."""
+        none runs, and after 2 x timing.stream_timeout without a cycle the drives are quick-stopped."""
         if self.gate is None or self.drives is None:
             return  # stopped during start-up
         stop = self.stop
@@ -361,7 +361,8 @@ class CoreApp:
                 self.cycle()
                 last_cycle = now
                 self.stalled = False
-            if not self.stalled and now - last_cycle > self.cfg.timing.stream_timeout:
+            # twice the stream timeout: a silent stream is declared lost first, which frees the gate
+            if not self.stalled and now - last_cycle > 2.0 * self.cfg.timing.stream_timeout:
                 self.stalled = True
                 self.drives.stop()
                 self.controller.halt()

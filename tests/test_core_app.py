@@ -5,6 +5,7 @@ lost stream, SIGTERM."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import signal
 import time
@@ -12,10 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from core_rig import Monitor, bench, core, toml
 from mcap.reader import make_reader
 
 from core import description
-from core_rig import Monitor, bench, core, toml
 
 CONTROL = description.load().control
 ENABLED = "OPERATION ENABLED"
@@ -38,7 +39,7 @@ def check_grid(cycles: list[dict[str, Any]]) -> None:
     """Cycle k runs at T_k = T_0 + k / rate: none skipped, none repeated."""
     ks = [c["k"] for c in cycles]
     assert ks == list(range(ks[0], ks[0] + len(ks)))
-    for a, b in zip(cycles, cycles[1:], strict=False):
+    for a, b in itertools.pairwise(cycles):
         assert b["t"] - a["t"] == pytest.approx(1.0 / CONTROL.rate_hz, abs=1e-9)
 
 
@@ -92,11 +93,12 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
             check_limits(after)
             assert all(c["streams"]["imu"]["lost"] and c["controller"]["hold"] == "stream_lost:imu"
                        for c in after)
-            assert all(b2["command"]["v"] <= a["command"]["v"] for a, b2 in zip(after, after[1:], strict=False))
+            assert all(b2["command"]["v"] <= a["command"]["v"] for a, b2 in itertools.pairwise(after))
             settled_cycles = [c for c in after if c["t"] >= lost["t"] + settled]
             assert settled_cycles and all(c["command"]["v"] == c["command"]["omega"] == 0.0
                                           for c in settled_cycles)
-            assert all(enabled(c) for c in after)  # standing, drives still enabled: a safe state
+            # standing, drives still enabled: a safe state
+            assert all(enabled(c) for c in after), [c["drives"] for c in after if not enabled(c)][:2]
             assert after[-1]["hand"] is not None and after[-1]["ekf"]["health"]["mode"] == "update_only"
         finally:
             proc.send_signal(signal.SIGTERM)
