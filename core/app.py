@@ -90,6 +90,7 @@ class Measured:
     cpu: list[float] = field(default_factory=list)  # main-thread CPU s per cycle
     first_wall: float = math.nan
     last_wall: float = math.nan
+    first_process_cpu: float = math.nan  # s of CPU of the whole process (readers, tracker, bus) at cycle 0
 
 
 class CoreApp:
@@ -341,7 +342,8 @@ class CoreApp:
         m.cycles += 1
         m.cpu.append(cpu)
         wall = time.monotonic()  # measurement only: the cycle rate achieved
-        m.first_wall = wall if m.cycles == 1 else m.first_wall
+        if m.cycles == 1:
+            m.first_wall, m.first_process_cpu = wall, time.process_time()
         m.last_wall = wall
         self.telemetry.publish(CYCLE, t, self._cycle_message(hand, skel, out, cmd, status, trims_ok, cpu))
 
@@ -396,7 +398,8 @@ class CoreApp:
         return {"cycles": m.cycles,
                 "rate_hz": (m.cycles - 1) / span if m.cycles > 1 and span > 0 else None,
                 "cpu_ms_median": 1e3 * cpu[len(cpu) // 2] if cpu else None,
-                "cpu_ms_p99": 1e3 * cpu[min(len(cpu) - 1, int(0.99 * len(cpu)))] if cpu else None}
+                "cpu_ms_p99": 1e3 * cpu[min(len(cpu) - 1, int(0.99 * len(cpu)))] if cpu else None,
+                "process_cpu_share": (time.process_time() - m.first_process_cpu) / span if span > 0 else None}
 
     @staticmethod
     def _drive_state(s: DriveStatus) -> dict[str, Any]:

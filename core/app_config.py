@@ -102,6 +102,8 @@ def load(path: str | Path) -> CoreConfig:
         stargazer = (SerialDevice(model, sc.port, sc.baudrate, sc.read_timeout), sc)
     kinect = KinectConfig.from_section(top.table("kinect")) if top.has("kinect") else None
     drives = top.table("drives")
+    if not Path(drives.text("eds")).is_file():  # read again by DifferentialDrives.from_config
+        raise drives.error("eds", f"no such file: {drives.text('eds')!r}")
 
     s = top.table("controller")
     gains = Gains(s.number("speed_gain", min=0.0), s.number("turn_gain", min=0.0))

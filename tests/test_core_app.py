@@ -111,7 +111,8 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
             assert stopped["drives"][side]["state"] in ("QUICK STOP ACTIVE", "SWITCH ON DISABLED")
         print(f"\ncore: {stopped['cycles']} cycles, {stopped['rate_hz']:.1f} Hz over the run, "
               f"main-thread CPU per cycle median {stopped['cpu_ms_median']:.2f} ms, "
-              f"p99 {stopped['cpu_ms_p99']:.2f} ms; 3 s window: {len(run) / wall:.1f} cycles/s wall")
+              f"p99 {stopped['cpu_ms_p99']:.2f} ms; whole process {100 * stopped['process_cpu_share']:.0f} % "
+              f"of a core; 3 s window: {len(run) / wall:.1f} cycles/s wall")
         mon.close()
 
     with open(tmp_path / "core.mcap", "rb") as fh:  # the core's own log, read back with the mcap library

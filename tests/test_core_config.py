@@ -3,6 +3,7 @@ point reports it in one line with a non-zero exit, no traceback."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,12 +14,21 @@ from conftest import ROOT, project_env
 from core import app_config
 from core.config import ConfigError
 from core.timebase import TimeBase
+from firmware_emulators.cia402 import EDS_PATH
 
 EXAMPLE = ROOT / "core" / "data" / "core.example.toml"
 
 
-def test_the_example_loads() -> None:
-    c = app_config.load(EXAMPLE)
+def example_text() -> str:
+    """The example, with its drives' EDS (the vendor's file on a robot) pointing at the emulator's."""
+    text = EXAMPLE.read_text()
+    assert 'eds = "/opt/lead/lead_drive.eds"' in text
+    return text.replace("/opt/lead/lead_drive.eds", str(EDS_PATH))
+
+
+def test_the_example_loads(tmp_path: Path) -> None:
+    (tmp_path / "core.toml").write_text(example_text())
+    c = app_config.load(tmp_path / "core.toml")
     assert c.imu is not None and c.imu.model == "mti-1g" and c.imu.port == "/dev/ttyUSB0"
     assert (c.encoders.baudrate, c.encoders.model) == (460800, "mae2-board-v1")
     assert c.laser is not None and c.laser[1].fov == c.description.laser_fov
@@ -30,7 +40,7 @@ def test_the_example_loads() -> None:
 
 
 def write(tmp_path: Path, edit: tuple[str, str]) -> Path:
-    text = EXAMPLE.read_text()
+    text = example_text()
     assert edit[0] in text
     p = tmp_path / "core.toml"
     p.write_text(text.replace(*edit, 1))
@@ -46,6 +56,7 @@ def write(tmp_path: Path, edit: tuple[str, str]) -> Path:
     (("speed_gain = 1.0", "speed_gain = \"fast\""), "controller.speed_gain"),
     (('mode = "320x240"', 'mode = "1x1"'), "kinect.mode"),
     (("cluster = 1 ", "cluster = 0 "), "laser.cluster"),
+    ((f'eds = "{EDS_PATH}"', 'eds = "/nonexistent.eds"'), "drives.eds"),
     (('mark_type = "HLD1L"', 'mark_type = "X"'), "stargazer.mark_type"),
 ])
 def test_errors_name_the_file_and_the_key(tmp_path: Path, edit: tuple[str, str], key: str) -> None:
@@ -75,10 +86,11 @@ def test_the_entry_point_reports_a_config_error_without_a_traceback(tmp_path: Pa
 
 def test_a_bus_that_cannot_be_opened_is_named(tmp_path: Path) -> None:
     """This machine has no kernel CAN (docs/can.md): the example's socketcan can0 cannot be opened."""
-    done = run_core(EXAMPLE)
+    path = write(tmp_path, ("", ""))
+    done = run_core(path)
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith(
-        f"lead-core: configuration error: {EXAMPLE}: drives.can: cannot open the CAN bus")
+        f"lead-core: configuration error: {path}: drives.can: cannot open the CAN bus")
     assert "Traceback" not in done.stderr and done.stderr.count("\n") == 1
 
 
@@ -92,3 +104,33 @@ def test_device_clocks_map_onto_the_encoder_clock() -> None:
     assert tb.to_master("imu", 100.02) == pytest.approx(5.014)  # then the device's own steps, unchanged
     assert tb.to_master("encoders", 7.0) == 7.0
     assert tb.to_master("imu", 100.03) == pytest.approx(5.024)  # not re-anchored by arrival
+
+
+def minimal(tmp_path: Path, encoders_port: str, **tables: str) -> Path:
+    """Only the required tables; the drives on an in-process python-can bus (nothing else listens)."""
+    p = tmp_path / "minimal.toml"
+    p.write_text(f'[encoders]\nmodel = "mae2-board-v1"\nport = "{encoders_port}"\n'
+                 f'[drives]\neds = "{EDS_PATH}"\n[drives.can]\ninterface = "virtual"\nchannel = "t"\n'
+                 f'[controller]\nspeed_gain = 1.0\nturn_gain = 1.0\n[timing]\n'
+                 + "".join(f"[{name}]\n{body}\n" for name, body in tables.items()))
+    return p
+
+
+def test_a_port_that_cannot_be_opened_is_named(tmp_path: Path) -> None:
+    done = run_core(minimal(tmp_path, "/dev/nonexistent-encoders"))
+    assert done.returncode == 1
+    assert done.stderr.startswith("lead-core: encoders.port = '/dev/nonexistent-encoders': cannot open")
+    assert "Traceback" not in done.stderr
+
+
+def test_a_device_that_does_not_answer_is_named(tmp_path: Path) -> None:
+    """A pty with nobody behind it: the board never answers IDENTIFY."""
+    master, slave = os.openpty()
+    try:
+        done = run_core(minimal(tmp_path, os.ttyname(slave)))
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert done.returncode == 1
+    assert done.stderr.strip() == \
+        "lead-core: encoders: BoardError: no answer of type 0x02 from the encoder board"
