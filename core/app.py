@@ -220,6 +220,7 @@ class CoreApp:
         self.event("drives_ready", drives={side: {"node": c.node_id, "state": state_name(c.statusword())}
                                            for side, c in zip(("left", "right"), self.drives.clients,
                                                               strict=True)})
+        self._drain(0.0)  # what came in while the drives started: the grid starts after it, no burst
         period = 1.0 / self.desc.control.rate_hz
         self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
         now = time.monotonic()
