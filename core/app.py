@@ -117,6 +117,7 @@ class CoreApp:
         self.measured = Measured()
         self.t = 0.0  # core time of the latest cycle (or the newest master sample before the first)
         self.stalled = False
+        self.drives_starting = False  # from the first command to the drives on
         self._closers: list[Any] = []
 
     # ------------------------------------------------------------------------------------- start-up
@@ -215,6 +216,7 @@ class CoreApp:
             return
         self.t = self.time.master_newest
         assert self.drives is not None
+        self.drives_starting = True
         self.drives.start(self.t)
         # read back by SDO: the TPDOs carry the state only from the first cycle's SYNC on
         self.event("drives_ready", drives={side: {"node": c.node_id, "state": state_name(c.statusword())}
@@ -374,9 +376,12 @@ class CoreApp:
                            due=self.gate.due)
 
     def shutdown(self) -> None:
-        """Quick stop both drives, stop the readers, close every port."""
-        if self.drives is not None and self.gate is not None:
-            self.drives.stop()
+        """Quick stop both drives (also after a failed start, which may have enabled one), stop the
+        readers (each closes what it opened), close every port."""
+        if self.drives is not None and self.drives_starting:
+            # KeyError: the start failed before the RPDO was mapped, so the drive was never enabled
+            with contextlib.suppress(KeyError):
+                self.drives.stop()
             self.controller.halt()
             time.sleep(0.1)  # wall clock: let the drives' TPDOs show the state they reached
             self.event("stopped", drives=self._drive_state(self.drives.status()), **self.summary())
@@ -384,9 +389,6 @@ class CoreApp:
         for r in self.readers.values():
             if r.is_alive():
                 r.join(timeout=1.0)
-        kinect = self.readers.get("kinect")
-        if kinect is not None and "driver" in kinect.held:  # type: ignore[attr-defined]
-            kinect.held["driver"].close()  # type: ignore[attr-defined]
         for close in reversed(self._closers):
             with contextlib.suppress(Exception):  # closing what failed must not hide the first error
                 close()

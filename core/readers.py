@@ -35,7 +35,10 @@ class Reader(threading.Thread):
 
     def __init__(self, stream: str, out: queue.Queue[Report], stop: threading.Event,
                  setup: Callable[[], dict[str, Any]], poll: Callable[[], list[tuple[float, Any]]],
-                 counters: Callable[[], dict[str, Any]], retry: float) -> None:
+                 counters: Callable[[], dict[str, Any]], retry: float,
+                 close: Callable[[], None] | None = None) -> None:
+        """`close`: run by the thread itself when it ends (a device that must be closed where it was
+        opened, such as the Kinect's OpenNI2 stream)."""
         super().__init__(name=f"reader-{stream}", daemon=True)
         self.stream = stream
         self.out = out
@@ -44,8 +47,16 @@ class Reader(threading.Thread):
         self.poll = poll
         self.counters = counters
         self.retry = retry
+        self.close = close
 
     def run(self) -> None:
+        try:
+            self._run()
+        finally:
+            if self.close is not None:
+                self.close()
+
+    def _run(self) -> None:
         try:
             facts = self.setup()
         except Exception as exc:  # a driver's own error types: the report names the device
@@ -136,6 +147,8 @@ def kinect_reader(open_driver: Callable[[], KinectDriver], rotation: Any, transl
         d = held.get("driver")
         return {} if d is None else {"gaps": d.gaps, "gap_frames": d.gap_frames, "last_index": d.last_index}
 
-    reader = Reader("kinect", out, stop, setup, poll, counters, 0.1)
-    reader.held = held  # type: ignore[attr-defined]  # the app closes the driver after the thread ends
-    return reader
+    def close() -> None:
+        if "driver" in held:
+            held.pop("driver").close()
+
+    return Reader("kinect", out, stop, setup, poll, counters, 0.1, close)

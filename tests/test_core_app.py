@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 from core_rig import Monitor, bench, core, toml
 from mcap.reader import make_reader
+from test_recorder import independent_summary
 
 from core import description
 
@@ -120,3 +121,6 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
     cycles = [m for topic, m in logged if topic == "/core/cycle"]
     assert len(cycles) >= len(mon.cycles()) and cycles[-1]["k"] == len(cycles) - 1
     assert [m["event"] for topic, m in logged if topic == "/core/event"][-1] == "stopped"
+    other = independent_summary(tmp_path / "core.mcap")  # and with the TypeScript implementation
+    assert other["topics"]["/core/cycle"] == {"count": len(cycles), "encoding": "json",
+                                              "schema": "lead_core.Telemetry"}
