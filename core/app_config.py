@@ -105,10 +105,10 @@ def load(path: str | Path) -> CoreConfig:
     if not Path(drives.text("eds")).is_file():  # read again by DifferentialDrives.from_config
         raise drives.error("eds", f"no such file: {drives.text('eds')!r}")
 
-    s = top.table("controller")
-    gains = Gains(s.number("speed_gain", min=0.0), s.number("turn_gain", min=0.0))
+    s = top.table("controller") if top.has("controller") else Section({}, top.file, "controller")
+    gains = Gains(s.number("speed_gain", 1.0, min=0.0), s.number("turn_gain", 1.5, min=0.0))
     s.finish()
-    s = top.table("timing")
+    s = top.table("timing") if top.has("timing") else Section({}, top.file, "timing")
     timing = Timing(s.number("stream_timeout", 0.5, min=0.01, max=60.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
     s.finish()

@@ -1,7 +1,7 @@
 """The core's production entry point on every emulated device, each a separate process: `lead-hil
 emulate mti|encoders|laser|stargazer|kinect|drives` and `lead-hil can-hub`, then `python -m core
 --config FILE`. Configuration, drives enabled, 50 Hz cycles, telemetry (datagrams and the MCAP log), a
-lost stream, SIGTERM."""
+lost stream, silent drives, SIGTERM; a drive that never boots."""
 
 from __future__ import annotations
 
@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from core_rig import Monitor, bench, core, toml
+from core_rig import Monitor, bench, core, pts, runner, toml
 from mcap.reader import make_reader
+from test_core_config import minimal
 from test_recorder import independent_summary
 
 from core import description
@@ -101,6 +102,13 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
             # standing, drives still enabled: a safe state
             assert all(enabled(c) for c in after), [c["drives"] for c in after if not enabled(c)][:2]
             assert after[-1]["hand"] is not None and after[-1]["ekf"]["health"]["mode"] == "update_only"
+
+            b.runners["drives"].stop()  # both drives fall silent: no TPDOs, no heartbeats
+            fault = mon.until(lambda m: is_cycle(m) and m["drives"]["fault"] is not None, 5)
+            silent = ("drive 1: no TPDO feedback for 11 cycles", "drive 1: no heartbeat for")
+            assert fault["drives"]["fault"].startswith(silent), fault["drives"]
+            assert fault["command"]["v"] == fault["command"]["omega"] == 0.0
+            mon.until(lambda m: is_cycle(m) and m["t"] >= fault["t"] + 0.2, 5)  # cycles go on
         finally:
             proc.send_signal(signal.SIGTERM)
             _, err = proc.communicate(timeout=30)
@@ -108,8 +116,7 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
         assert "Traceback" not in err
         mon.receive(0.5)
         stopped = next(m for m in mon.messages if m.get("event") == "stopped")
-        for side in ("left", "right"):
-            assert stopped["drives"][side]["state"] in ("QUICK STOP ACTIVE", "SWITCH ON DISABLED")
+        assert stopped["drives"]["fault"] == fault["drives"]["fault"]  # latched: no automatic recovery
         print(f"\ncore: {stopped['cycles']} cycles, {stopped['rate_hz']:.1f} Hz over the run, "
               f"main-thread CPU per cycle median {stopped['cpu_ms_median']:.2f} ms, "
               f"p99 {stopped['cpu_ms_p99']:.2f} ms; whole process {100 * stopped['process_cpu_share']:.0f} % "
@@ -124,3 +131,14 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
     other = independent_summary(tmp_path / "core.mcap")  # and with the TypeScript implementation
     assert other["topics"]["/core/cycle"] == {"count": len(cycles), "encoding": "json",
                                               "schema": "lead_core.Telemetry"}
+
+
+@pytest.mark.slow
+def test_drives_that_never_boot_end_the_start_up_with_their_name(tmp_path: Path) -> None:
+    """The hub and the encoder board, but no drive on the bus: exit 1, one line, no traceback."""
+    with runner(["can-hub"], lines=2) as hub, runner(["emulate", "encoders"]) as encoders:
+        options = json.loads(hub.banner[1].split(":", 1)[1])
+        proc = core(minimal(tmp_path, pts(encoders.banner[0]), options), "")
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert err.strip() == "lead-core: drive 1: no boot-up message within 2.0 s of a reset"

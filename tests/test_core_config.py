@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from core_rig import toml
 
 from conftest import ROOT, project_env
 from core import app_config
@@ -106,13 +107,12 @@ def test_device_clocks_map_onto_the_encoder_clock() -> None:
     assert tb.to_master("imu", 100.03) == pytest.approx(5.024)  # not re-anchored by arrival
 
 
-def minimal(tmp_path: Path, encoders_port: str, **tables: str) -> Path:
-    """Only the required tables; the drives on an in-process python-can bus (nothing else listens)."""
+def minimal(tmp_path: Path, encoders_port: str, can: dict[str, object] | None = None) -> Path:
+    """Only the required tables; by default the drives on an in-process python-can bus (nobody else)."""
     p = tmp_path / "minimal.toml"
-    p.write_text(f'[encoders]\nmodel = "mae2-board-v1"\nport = "{encoders_port}"\n'
-                 f'[drives]\neds = "{EDS_PATH}"\n[drives.can]\ninterface = "virtual"\nchannel = "t"\n'
-                 f'[controller]\nspeed_gain = 1.0\nturn_gain = 1.0\n[timing]\n'
-                 + "".join(f"[{name}]\n{body}\n" for name, body in tables.items()))
+    can = can or {"interface": "virtual", "channel": "t"}
+    p.write_text(toml({"encoders": {"model": "mae2-board-v1", "port": encoders_port},
+                       "drives": {"eds": str(EDS_PATH), "can": can}}))
     return p
 
 
