@@ -6,6 +6,7 @@ key or the device, never a traceback."""
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import logging
 import signal
 import sys
@@ -24,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="lead-core", description=__doc__.split("\n")[0])
     parser.add_argument("--config", required=True, metavar="FILE", help="the core's configuration (TOML)")
     args = parser.parse_args(argv)
+    faulthandler.enable()  # a crash inside a C library (libOpenNI2, numba) still says where it happened
     logging.basicConfig(format="lead-core: %(name)s: %(message)s", level=logging.WARNING)
     # python-can's socketcand client warns whenever TCP splits a frame: noise, not an error
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)

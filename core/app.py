@@ -377,7 +377,7 @@ class CoreApp:
 
     def shutdown(self) -> None:
         """Quick stop both drives (also after a failed start, which may have enabled one), stop the
-        readers (each closes what it opened), close every port."""
+        readers, close every device and port."""
         if self.drives is not None and self.drives_starting:
             # KeyError: the start failed before the RPDO was mapped, so the drive was never enabled
             with contextlib.suppress(KeyError):
@@ -389,6 +389,8 @@ class CoreApp:
         for r in self.readers.values():
             if r.is_alive():
                 r.join(timeout=1.0)
+            if r.close is not None and not r.is_alive():  # never close a device a thread still reads
+                r.close()
         for close in reversed(self._closers):
             with contextlib.suppress(Exception):  # closing what failed must not hide the first error
                 close()
@@ -441,6 +443,7 @@ class CoreApp:
                             "counters": self.readers[n].counters()}
                         for n, s in self.streams.items()},
             "linkage_incomplete": lt.incomplete_linkage,
+            "telemetry_dropped": self.telemetry.dropped,
             "cpu_ms": cpu * 1e3,
         }
 

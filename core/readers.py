@@ -37,8 +37,8 @@ class Reader(threading.Thread):
                  setup: Callable[[], dict[str, Any]], poll: Callable[[], list[tuple[float, Any]]],
                  counters: Callable[[], dict[str, Any]], retry: float,
                  close: Callable[[], None] | None = None) -> None:
-        """`close`: run by the thread itself when it ends (a device that must be closed where it was
-        opened, such as the Kinect's OpenNI2 stream)."""
+        """`close`: what the app calls once the thread has ended (the Kinect's OpenNI2 device, opened in
+        the thread by `setup`)."""
         super().__init__(name=f"reader-{stream}", daemon=True)
         self.stream = stream
         self.out = out
@@ -50,13 +50,6 @@ class Reader(threading.Thread):
         self.close = close
 
     def run(self) -> None:
-        try:
-            self._run()
-        finally:
-            if self.close is not None:
-                self.close()
-
-    def _run(self) -> None:
         try:
             facts = self.setup()
         except Exception as exc:  # a driver's own error types: the report names the device

@@ -8,6 +8,7 @@ import re
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
@@ -116,39 +117,41 @@ def toml(config: dict[str, Any]) -> str:
 
 
 class Monitor:
-    """The telemetry's receiving end: binds the Unix datagram socket the core sends to."""
+    """The telemetry's receiving end: binds the Unix datagram socket the core sends to and reads it in
+    a thread. A Unix datagram queue holds only net.unix.max_dgram_qlen (10) datagrams, so a monitor that
+    lags loses some (the core counts them): tests check each cycle in the core's MCAP log instead."""
 
     def __init__(self, path: str) -> None:
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(path)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self.sock.settimeout(0.1)
         self.messages: list[dict[str, Any]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._receive, daemon=True)
+        self._thread.start()
 
-    def receive(self, timeout: float) -> None:
-        self.sock.settimeout(timeout)
-        try:
-            while True:
+    def _receive(self) -> None:
+        while not self._stop.is_set():
+            try:
                 self.messages.append(json.loads(self.sock.recv(1 << 20)))
-                self.sock.settimeout(0.0)
-        except (TimeoutError, BlockingIOError):
-            return
+            except TimeoutError:
+                continue
 
     def until(self, what: Any, timeout: float) -> dict[str, Any]:
-        """Receive until a message satisfies `what`; returns it."""
+        """Wait until a message satisfies `what`; returns it."""
         end = time.monotonic() + timeout
         seen = 0
         while time.monotonic() < end:
-            self.receive(0.2)
             for m in self.messages[seen:]:
                 if what(m):
                     return m
             seen = len(self.messages)
+            time.sleep(0.02)
         raise AssertionError(f"no such telemetry within {timeout} s; last: {self.messages[-1:]}")
 
-    def cycles(self) -> list[dict[str, Any]]:
-        return [m for m in self.messages if m["topic"] == "/core/cycle"]
-
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
         self.sock.close()
 
 

@@ -51,86 +51,94 @@ def check_limits(cycles: list[dict[str, Any]]) -> None:
         assert abs(c["command"]["omega"]) <= CONTROL.max_turn_rate + 1e-12
 
 
+def read_log(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(cycles, events) of the core's own MCAP log, read back with the mcap library."""
+    with open(path, "rb") as fh:
+        logged = [(ch.topic, json.loads(msg.data)) for _, ch, msg in make_reader(fh).iter_messages()]
+    return ([m for topic, m in logged if topic == "/core/cycle"],
+            [m for topic, m in logged if topic == "/core/event"])
+
+
 @pytest.mark.slow
 def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
+    """Live, the test waits on the telemetry datagrams; then it checks every cycle in the MCAP log."""
+    settled = CONTROL.max_speed / CONTROL.max_accel + 0.1  # s to decelerate from full speed
     with bench(tmp_path) as b:
         path = tmp_path / "core.toml"
         path.write_text(toml(b.config))
         mon = Monitor(b.config["telemetry"]["socket"])
         proc = core(path, b.kinect_socket)
         try:
-            ready = mon.until(event("drives_ready"), 90)
-            assert ready["drives"]["left"]["state"] == ready["drives"]["right"]["state"] == ENABLED
-            devices = {m["stream"]: m["device"] for m in mon.messages if m.get("event") == "device_ready"}
-            assert set(devices) == {"imu", "encoders", "laser", "stargazer", "kinect"}
-            assert devices["imu"]["product"].startswith("MTi-28A") and devices["imu"]["rate_hz"] == 100.0
-            assert devices["encoders"]["rate_hz"] == 250 and devices["kinect"]["mode"] == "320x240"
-            assert devices["laser"]["steps"] == [180, 900] and devices["stargazer"]["landmarks"] == 16
-
-            first = mon.until(lambda m: is_cycle(m) and enabled(m), 10)
+            first = mon.until(lambda m: is_cycle(m) and enabled(m), 90)
             wall0 = time.monotonic()  # the test's own measurement of the core's pace
             mon.until(lambda m: is_cycle(m) and m["t"] >= first["t"] + 3.0, 10)
             wall = time.monotonic() - wall0
-            run = [c for c in mon.cycles() if first["t"] < c["t"] <= first["t"] + 3.0]
-            check_grid(run)
-            check_limits(run)
-            assert 3.0 / wall == pytest.approx(1.0, abs=0.25)  # 50 Hz of core time is 50 Hz of wall time
-            assert all(enabled(c) for c in run)
-            assert not any(s["lost"] for c in run for s in c["streams"].values())
-            last = run[-1]
-            assert last["hand"] is not None and last["ekf"]["health"]["mode"] == "fused"
-            assert len(last["ekf"]["P_diag"]) == 10
-            assert sum(c["skeleton"]["tracked"] for c in run) > 0.8 * len(run)  # the emulated user walks
-            assert last["pose"] is not None and last["laser"]["nearest"] > 0.0
-            assert last["streams"]["encoders"]["counters"]["bad_checksum"] == 0
-            for c in run:  # hold reasons come from the output rules while every stream is there
-                assert c["controller"]["hold"] == c["outputs"]["reason"]
-
             b.runners["imu"].stop()
-            lost = mon.until(event("stream_lost", stream="imu"), 5)
-            settled = CONTROL.max_speed / CONTROL.max_accel + 0.1  # s to decelerate from full speed
+            lost = mon.until(lambda m: is_cycle(m) and m["streams"]["imu"]["lost"], 5)
             mon.until(lambda m: is_cycle(m) and m["t"] >= lost["t"] + settled, 10)
-            after = [c for c in mon.cycles() if c["t"] > lost["t"]]
-            check_grid(after)
-            check_limits(after)
-            assert all(c["streams"]["imu"]["lost"] and c["controller"]["hold"] == "stream_lost:imu"
-                       for c in after)
-            assert all(b2["command"]["v"] <= a["command"]["v"] for a, b2 in itertools.pairwise(after))
-            settled_cycles = [c for c in after if c["t"] >= lost["t"] + settled]
-            assert settled_cycles and all(c["command"]["v"] == c["command"]["omega"] == 0.0
-                                          for c in settled_cycles)
-            # standing, drives still enabled: a safe state
-            assert all(enabled(c) for c in after), [c["drives"] for c in after if not enabled(c)][:2]
-            assert after[-1]["hand"] is not None and after[-1]["ekf"]["health"]["mode"] == "update_only"
-
             b.runners["drives"].stop()  # both drives fall silent: no TPDOs, no heartbeats
             fault = mon.until(lambda m: is_cycle(m) and m["drives"]["fault"] is not None, 5)
-            silent = ("drive 1: no TPDO feedback for 11 cycles", "drive 1: no heartbeat for")
-            assert fault["drives"]["fault"].startswith(silent), fault["drives"]
-            assert fault["command"]["v"] == fault["command"]["omega"] == 0.0
             mon.until(lambda m: is_cycle(m) and m["t"] >= fault["t"] + 0.2, 5)  # cycles go on
         finally:
             proc.send_signal(signal.SIGTERM)
             _, err = proc.communicate(timeout=30)
-        assert proc.returncode == 0, err
-        assert "Traceback" not in err
-        mon.receive(0.5)
-        stopped = next(m for m in mon.messages if m.get("event") == "stopped")
-        assert stopped["drives"]["fault"] == fault["drives"]["fault"]  # latched: no automatic recovery
-        print(f"\ncore: {stopped['cycles']} cycles, {stopped['rate_hz']:.1f} Hz over the run, "
-              f"main-thread CPU per cycle median {stopped['cpu_ms_median']:.2f} ms, "
-              f"p99 {stopped['cpu_ms_p99']:.2f} ms; whole process {100 * stopped['process_cpu_share']:.0f} % "
-              f"of a core; 3 s window: {len(run) / wall:.1f} cycles/s wall")
-        mon.close()
+            mon.close()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err
+    assert 3.0 / wall == pytest.approx(1.0, abs=0.25)  # 50 Hz of core time is 50 Hz of wall time
 
-    with open(tmp_path / "core.mcap", "rb") as fh:  # the core's own log, read back with the mcap library
-        logged = [(ch.topic, json.loads(msg.data)) for _, ch, msg in make_reader(fh).iter_messages()]
-    cycles = [m for topic, m in logged if topic == "/core/cycle"]
-    assert len(cycles) >= len(mon.cycles()) and cycles[-1]["k"] == len(cycles) - 1
-    assert [m["event"] for topic, m in logged if topic == "/core/event"][-1] == "stopped"
-    other = independent_summary(tmp_path / "core.mcap")  # and with the TypeScript implementation
+    cycles, events = read_log(tmp_path / "core.mcap")
+    assert [c["k"] for c in cycles] == list(range(len(cycles)))
+    assert 0 < sum(is_cycle(m) for m in mon.messages) <= len(cycles)  # the datagrams, some maybe lost
+    other = independent_summary(tmp_path / "core.mcap")  # the log read by the TypeScript implementation
     assert other["topics"]["/core/cycle"] == {"count": len(cycles), "encoding": "json",
                                               "schema": "lead_core.Telemetry"}
+    ready = next(e for e in events if e["event"] == "drives_ready")
+    assert ready["drives"]["left"]["state"] == ready["drives"]["right"]["state"] == ENABLED
+    devices = {e["stream"]: e["device"] for e in events if e["event"] == "device_ready"}
+    assert set(devices) == {"imu", "encoders", "laser", "stargazer", "kinect"}
+    assert devices["imu"]["product"].startswith("MTi-28A") and devices["imu"]["rate_hz"] == 100.0
+    assert devices["encoders"]["rate_hz"] == 250 and devices["kinect"]["mode"] == "320x240"
+    assert devices["laser"]["steps"] == [180, 900] and devices["stargazer"]["landmarks"] == 16
+    check_limits(cycles)
+
+    run = [c for c in cycles if first["k"] < c["k"] <= first["k"] + 150]  # the 3 s the test waited
+    assert len(run) == 150
+    check_grid(run)
+    assert all(enabled(c) for c in run)
+    assert not any(s["lost"] for c in run for s in c["streams"].values())
+    last = run[-1]
+    assert last["hand"] is not None and last["ekf"]["health"]["mode"] == "fused"
+    assert len(last["ekf"]["P_diag"]) == 10
+    assert sum(c["skeleton"]["tracked"] for c in run) > 0.8 * len(run)  # the emulated user walks
+    assert last["pose"] is not None and last["laser"]["nearest"] > 0.0
+    assert last["streams"]["encoders"]["counters"]["bad_checksum"] == 0
+    for c in run:  # hold reasons come from the output rules while every stream is there
+        assert c["controller"]["hold"] == c["outputs"]["reason"]
+
+    loss = next(e for e in events if e["event"] == "stream_lost" and e["stream"] == "imu")
+    after = [c for c in cycles if loss["t"] < c["t"] < fault["t"]]
+    check_grid(after)
+    assert all(c["streams"]["imu"]["lost"] and c["controller"]["hold"] == "stream_lost:imu" for c in after)
+    assert all(b2["command"]["v"] <= a["command"]["v"] for a, b2 in itertools.pairwise(after))
+    settled_cycles = [c for c in after if c["t"] >= loss["t"] + settled]
+    assert settled_cycles and all(c["command"]["v"] == c["command"]["omega"] == 0.0 for c in settled_cycles)
+    # standing, drives still enabled: a safe state
+    assert all(enabled(c) for c in after), [c["drives"] for c in after if not enabled(c)][:2]
+    assert after[-1]["hand"] is not None and after[-1]["ekf"]["health"]["mode"] == "update_only"
+
+    faulted = [c for c in cycles if c["t"] >= fault["t"]]
+    silent = ("drive 1: no TPDO feedback for 11 cycles", "drive 1: no heartbeat for")
+    assert faulted[0]["drives"]["fault"].startswith(silent), faulted[0]["drives"]
+    assert all(c["drives"]["fault"] == faulted[0]["drives"]["fault"] for c in faulted)  # latched
+    assert all(c["command"]["v"] == c["command"]["omega"] == 0.0 for c in faulted)
+
+    stopped = events[-1]
+    assert stopped["event"] == "stopped" and stopped["cycles"] == len(cycles)
+    print(f"\ncore: {stopped['cycles']} cycles, {stopped['rate_hz']:.1f} Hz over the run, "
+          f"main-thread CPU per cycle median {stopped['cpu_ms_median']:.2f} ms, "
+          f"p99 {stopped['cpu_ms_p99']:.2f} ms; whole process {100 * stopped['process_cpu_share']:.0f} % "
+          f"of a core; datagrams dropped {cycles[-1]['telemetry_dropped']}")
 
 
 @pytest.mark.slow
