@@ -10,18 +10,18 @@ first. Wall-clock time is read only for the stream-lost timeout (a port timeout)
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import heapq
 import itertools
 import math
 import queue
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from core.app_config import CoreConfig
-from core.controller import Command, LeadController
+from core.app_report import Measured, cycle_message, drive_state
+from core.controller import LeadController
 from core.cycle import CycleGate
 from core.drivers.cia402 import state_name
 from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample
@@ -30,7 +30,7 @@ from core.drivers.kinect import KinectDriver
 from core.drivers.mti import ImuSample, MtiDriver
 from core.drivers.serialport import open_port
 from core.drivers.stargazer import StarGazerDriver, StarGazerFix
-from core.drives import DifferentialDrives, DriveStatus
+from core.drives import DifferentialDrives
 from core.ekf import HandEkf
 from core.fusion import HandFusion
 from core.outputs import Output, OutputRules, Skeleton
@@ -82,15 +82,6 @@ class Latest:
     encoders: EncoderSample | None = None
     trims: int = 0
     incomplete_linkage: int = 0  # linkage samples with an unusable channel (not given to the fusion)
-
-
-@dataclass
-class Measured:
-    cycles: int = 0
-    cpu: list[float] = field(default_factory=list)  # main-thread CPU s per cycle
-    first_wall: float = math.nan
-    last_wall: float = math.nan
-    first_process_cpu: float = math.nan  # s of CPU of the whole process (readers, tracker, bus) at cycle 0
 
 
 class CoreApp:
@@ -341,14 +332,8 @@ class CoreApp:
         if status.fault is not None:
             self.controller.halt()
         cpu = time.thread_time() - cpu0
-        m = self.measured
-        m.cycles += 1
-        m.cpu.append(cpu)
-        wall = time.monotonic()  # measurement only: the cycle rate achieved
-        if m.cycles == 1:
-            m.first_wall, m.first_process_cpu = wall, time.process_time()
-        m.last_wall = wall
-        self.telemetry.publish(CYCLE, t, self._cycle_message(hand, skel, out, cmd, status, trims_ok, cpu))
+        self.measured.record(cpu)
+        self.telemetry.publish(CYCLE, t, cycle_message(self, hand, skel, out, cmd, status, trims_ok, cpu))
 
     def run(self) -> None:
         """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost
@@ -384,7 +369,7 @@ class CoreApp:
                 self.drives.stop()
             self.controller.halt()
             time.sleep(0.1)  # wall clock: let the drives' TPDOs show the state they reached
-            self.event("stopped", drives=self._drive_state(self.drives.status()), **self.summary())
+            self.event("stopped", drives=drive_state(self.drives.status()), **self.measured.summary())
         self.stop_readers.set()
         for r in self.readers.values():
             if r.is_alive():
@@ -394,63 +379,6 @@ class CoreApp:
         for close in reversed(self._closers):
             with contextlib.suppress(Exception):  # closing what failed must not hide the first error
                 close()
-
-    # ------------------------------------------------------------------------------------ telemetry
-    def summary(self) -> dict[str, Any]:
-        m = self.measured
-        cpu = sorted(m.cpu)
-        span = m.last_wall - m.first_wall
-        return {"cycles": m.cycles,
-                "rate_hz": (m.cycles - 1) / span if m.cycles > 1 and span > 0 else None,
-                "cpu_ms_median": 1e3 * cpu[len(cpu) // 2] if cpu else None,
-                "cpu_ms_p99": 1e3 * cpu[min(len(cpu) - 1, int(0.99 * len(cpu)))] if cpu else None,
-                "process_cpu_share": (time.process_time() - m.first_process_cpu) / span if span > 0 else None}
-
-    @staticmethod
-    def _drive_state(s: DriveStatus) -> dict[str, Any]:
-        return {"ok": s.ok, "fault": s.fault,
-                "left": {"state": s.left.state, "statusword": s.left.statusword, "wheel_rad_s": s.left_speed},
-                "right": {"state": s.right.state, "statusword": s.right.statusword,
-                          "wheel_rad_s": s.right_speed}}
-
-    def _cycle_message(self, hand: Any, skel: Skeleton | None, out: Output, cmd: Command,
-                       status: DriveStatus, trims: list[bool], cpu: float) -> dict[str, Any]:
-        ekf, lt = self.fusion.ekf, self.latest
-        body = lt.body
-        g = out.geometry
-        left, right = self.drives.geometry.wheel_speeds(cmd.v, cmd.omega) if self.drives else (0.0, 0.0)
-        return {
-            "k": self.measured.cycles - 1,
-            "hand": None if hand is None else {"position": hand, "mode": self.fusion.health.mode},
-            "ekf": {"x": ekf.x, "P_diag": ekf.P.diagonal(), "health": dataclasses.asdict(self.fusion.health)},
-            "skeleton": None if body is None else {
-                "t": lt.body_t, "tracked": body.tracked, "reason": body.reason,
-                "confidence": body.confidence, "used": skel is not None,
-                "left_shoulder": body.left_shoulder, "right_shoulder": body.right_shoulder,
-                "torso": body.torso, "head": body.head},
-            "geometry": None if g is None else {"d_sh": g.d_sh, "theta_e": g.theta_e, "theta_h": g.theta_h,
-                                                "theta_v": g.theta_v},
-            "outputs": {"o_s": out.o_s, "o_t": out.o_t, "o_d": out.o_d, "reason": out.reason.value,
-                        "started": self.rules.started, "trims": trims},
-            "controller": {"p_e": cmd.p_e, "h_e": cmd.h_e, "hold": cmd.hold},
-            "command": {"v": cmd.v, "omega": cmd.omega, "left_rad_s": left, "right_rad_s": right},
-            "drives": self._drive_state(status),
-            "pose": None if lt.fix is None else {"x": lt.fix.x, "y": lt.fix.y, "h_c": lt.fix.heading,
-                                                 "landmark": lt.fix.landmark},
-            "laser": None if lt.scan is None else {"t": lt.scan.t, "nearest": _nearest(lt.scan)},
-            "streams": {n: {"lost": s.lost, "samples": s.samples, "newest": s.newest, "errors": s.errors,
-                            "last_error": s.last_error, "offset": self.time.offsets.get(n, 0.0),
-                            "counters": self.readers[n].counters()}
-                        for n, s in self.streams.items()},
-            "linkage_incomplete": lt.incomplete_linkage,
-            "telemetry_dropped": self.telemetry.dropped,
-            "cpu_ms": cpu * 1e3,
-        }
-
-
-def _nearest(scan: LaserScan) -> float | None:
-    finite = scan.ranges[scan.ranges == scan.ranges]
-    return float(finite.min()) if finite.size else None
 
 
 __all__ = ["CoreApp", "StartupError"]
