@@ -75,6 +75,18 @@ def stats_of(*objects: Any) -> dict[str, Any]:
     return out
 
 
+def _failing_loudly(read: Callable[[], list[Any]], stats: Any) -> Callable[[], list[Any]]:
+    """The MTi and board drivers count a failed port read and return nothing at once; raised here, so
+    the reader reports it and waits before trying again instead of spinning on a dead port."""
+    def poll() -> list[Any]:
+        before = stats.port_errors
+        samples = read()
+        if stats.port_errors != before:
+            raise OSError("the port failed (device unplugged or its line closed)")
+        return samples
+    return poll
+
+
 def mti_reader(d: MtiDriver, model: str, out: queue.Queue[Report], stop: threading.Event) -> Reader:
     def setup() -> dict[str, Any]:
         info = d.configure()
@@ -84,8 +96,10 @@ def mti_reader(d: MtiDriver, model: str, out: queue.Queue[Report], stop: threadi
         return {"product": info.product_code, "device_id": f"{info.device_id:08X}",
                 "firmware": list(info.firmware), "rate_hz": info.rate_hz}
 
+    read = _failing_loudly(d.read, d.stats)
+
     def poll() -> list[tuple[float, Any]]:
-        return [(s.t, s) for s in d.read() if s.acc is not None and s.gyr is not None]
+        return [(s.t, s) for s in read() if s.acc is not None and s.gyr is not None]
 
     return Reader("imu", out, stop, setup, poll, lambda: stats_of(d.stats, d.decoder.stats), 0.05)
 
@@ -95,7 +109,8 @@ def encoder_reader(d: EncoderBoardDriver, out: queue.Queue[Report], stop: thread
         ident = d.configure()
         return {"serial": ident.serial, "firmware": list(ident.firmware), "rate_hz": d.rate_hz}
 
-    return Reader("encoders", out, stop, setup, lambda: [(s.t, s) for s in d.read()],
+    read = _failing_loudly(d.read, d.stats)
+    return Reader("encoders", out, stop, setup, lambda: [(s.t, s) for s in read()],
                   lambda: stats_of(d.stats, d.decoder.stats), 0.05)
 
 

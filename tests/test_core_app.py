@@ -120,6 +120,10 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
     after = [c for c in cycles if loss["t"] < c["t"] < fault["t"]]
     check_grid(after)
     assert all(c["streams"]["imu"]["lost"] and c["controller"]["hold"] == "stream_lost:imu" for c in after)
+    # the dead pty is reported (not spun on): one error per read timeout (0.05 s), not thousands
+    errors = after[-1]["streams"]["imu"]["errors"]
+    assert 0 < errors <= 25 * (after[-1]["t"] - loss["t"] + 1.0), errors
+    assert after[-1]["streams"]["imu"]["last_error"].startswith("OSError: the port failed")
     assert all(b2["command"]["v"] <= a["command"]["v"] for a, b2 in itertools.pairwise(after))
     settled_cycles = [c for c in after if c["t"] >= loss["t"] + settled]
     assert settled_cycles and all(c["command"]["v"] == c["command"]["omega"] == 0.0 for c in settled_cycles)
