@@ -24,11 +24,19 @@ _BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def core_config(rig: Rig) -> dict[str, Any]:
+    """The core's configuration (core/app_config.py's schema, as on the robot) for this rig's ports."""
     spec = rig.spec
     where = {link.name: link.where for link in rig.links}
-    cfg: dict[str, Any] = {"robot": str(description.DEFAULT_PATH)}
-    for name in ("mti", "encoders", "laser", "stargazer"):
-        cfg[name] = {"port": where[name] if spec.emulated(name) else spec.devices[name].where}
+
+    def port(name: str) -> str:
+        return where[name] if spec.emulated(name) else spec.devices[name].where
+
+    cfg: dict[str, Any] = {"description": str(description.DEFAULT_PATH)}
+    imu_model = spec.devices["mti"].options.get("model", "mti-1g") if spec.emulated("mti") else "mti-1g"
+    cfg["imu"] = {"model": imu_model, "port": port("mti")}
+    # the models the rig emulates, named as the core's schema names them
+    for name, model in (("encoders", "mae2-board-v1"), ("laser", "utm-30lx"), ("stargazer", "hld1")):
+        cfg[name] = {"model": model, "port": port(name)}
     if spec.emulated("kinect"):
         cfg["kinect"] = {"source": EMULATED_KINECT_URI, "openni2": str(FOLDER), "mode": "320x240"}
     else:

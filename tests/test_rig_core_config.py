@@ -22,3 +22,25 @@ tables = st.recursive(st.dictionaries(keys, values, max_size=5),
 @given(tables)
 def test_to_toml_reads_back_as_the_same_data(data: dict) -> None:
     assert tomllib.loads(to_toml(data)) == data
+
+
+def test_the_core_accepts_the_configuration_the_rig_writes(tmp_path) -> None:
+    """The rig writes the core's own schema: core.app_config loads it and sees the rig's ports."""
+    from core import app_config
+    from hil import rigfile
+    from hil.core_config import write_core_config
+    from hil.rig import Rig
+    from hil.scenarios.walk import SCENARIO
+
+    spec = rigfile.load(duration=0.1)
+    work = tmp_path / "work"
+    work.mkdir()
+    with Rig(spec, SCENARIO, work, tmp_path / "run.mcap") as rig:
+        cfg = app_config.load(write_core_config(rig, tmp_path / "core.toml"))
+        ports = rig.ports()
+    assert cfg.imu is not None and cfg.imu.port == ports["mti"] and cfg.imu.model == "mti-1g"
+    assert cfg.encoders.port == ports["encoders"]
+    assert cfg.laser is not None and cfg.laser[0].port == ports["laser"]
+    assert cfg.stargazer is not None and cfg.stargazer[0].port == ports["stargazer"]
+    assert cfg.kinect is not None and cfg.kinect.source == "emu://kinect"
+    assert (cfg.kinect.width, cfg.kinect.height) == (320, 240)
