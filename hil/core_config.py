@@ -29,7 +29,11 @@ def core_config(rig: Rig) -> dict[str, Any]:
     where = {link.name: link.where for link in rig.links}
 
     def port(name: str) -> str:
-        return where[name] if spec.emulated(name) else spec.devices[name].where
+        if spec.emulated(name):
+            return where[name]
+        real = spec.devices[name].where
+        assert isinstance(real, str), f"{name}: a serial device is found by a path or URL"
+        return real
 
     cfg: dict[str, Any] = {"description": str(description.DEFAULT_PATH)}
     imu_model = spec.devices["mti"].options.get("model", "mti-1g") if spec.emulated("mti") else "mti-1g"
