@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -47,3 +48,24 @@ def test_driver_configures_and_streams_from_the_emulator(tmp_path: Path, model: 
     assert max(errors) < math.radians(3.0)
     g = np.array([s.acc for s in samples]).mean(axis=0)
     assert np.linalg.norm(g) == pytest.approx(9.81, rel=0.02)
+
+
+@pytest.mark.slow
+def test_driver_configures_after_the_input_buffer_filled_while_nobody_read(tmp_path: Path) -> None:
+    """A host busy elsewhere (the core compiling its kernels on a first start) while the device streams:
+    the port's buffer fills, and the reply to GoToConfig would be lost behind stale data."""
+    link = tmp_path / "ttyMTI"
+    with emulator("mti", "--model", "mti-1g", "--link", str(link)):
+        drv = MtiDriver.open(str(link))
+        try:
+            time.sleep(15.0)  # measured: without the discard, configure failed after 15 s (not after 8 s)
+            info = drv.configure()
+            samples: list = []
+            for _ in range(40):
+                samples += drv.read()
+                if samples:
+                    break
+        finally:
+            drv.close()
+    assert not info.mtdata2 and drv.stats.stale_bytes >= 4000  # a full N_TTY buffer is 4095 bytes
+    assert samples  # and it streams again

@@ -12,7 +12,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-from core.drivers.serialport import SerialLike, open_port, read_some
+from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
 from core.protocols import xbus
 from core.protocols import xbus_mtdata as mtdata
 from core.protocols import xbus_mtdata2 as mtdata2
@@ -72,6 +72,7 @@ class MtiStats:
     unexpected: int = 0  # well-formed messages that are not data
     malformed: int = 0  # data messages whose contents do not parse
     port_errors: int = 0
+    stale_bytes: int = 0  # input discarded before configuring (what piled up while nobody read)
 
 
 class _Unwrap:
@@ -142,6 +143,7 @@ class MtiDriver:
 
     def configure(self) -> DeviceInfo:
         for attempt in range(3):
+            self.stats.stale_bytes += discard_input(self.port)
             try:
                 self._transact(Mid.GOTO_CONFIG)
                 break

@@ -15,6 +15,7 @@ class SerialLike(Protocol):
     def read(self, size: int = 1) -> bytes: ...
     def write(self, data: bytes, /) -> int | None: ...
     def close(self) -> None: ...
+    def reset_input_buffer(self) -> None: ...
 
 
 class PortError(OSError):
@@ -40,3 +41,14 @@ def read_some(port: SerialLike) -> bytes | None:
         return port.read(max(1, port.in_waiting))
     except (serial.SerialException, OSError):
         return None
+
+
+def discard_input(port: SerialLike) -> int:
+    """Drop what piled up in the port's input while the host was busy elsewhere (a device streams from
+    power-on): behind a full buffer the reply to the next request would be lost. Returns the bytes dropped."""
+    try:
+        n = port.in_waiting
+        port.reset_input_buffer()
+    except (serial.SerialException, OSError):
+        return 0
+    return n
