@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from core.description import DhJoint, wrap_pi
-from core.drivers.serialport import SerialLike, open_port, read_some
+from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
 from core.protocols import encoder_board as eb
 
 RESOLUTION = 4096
@@ -63,6 +63,7 @@ class BoardStats:
     unexpected: int = 0
     rejected: int = 0  # commands the board answered with a non-OK status
     port_errors: int = 0
+    stale_bytes: int = 0  # input discarded before configuring
 
 
 class EncoderBoardDriver:
@@ -107,6 +108,8 @@ class EncoderBoardDriver:
         raise BoardError(f"no answer of type {want:#04x} from the encoder board")
 
     def configure(self) -> eb.Identity:
+        # what piled up while nobody read (a full buffer cuts frames) is not this configuration's business
+        self.stats.stale_bytes += discard_input(self.port)
         try:
             ident = eb.decode_identity(self._await(eb.encode_identify(), eb.Type.IDENTITY).payload)
             if ident.protocol != eb.VERSION or ident.channels != eb.CHANNELS:
