@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
-from core.drivers.serialport import SerialLike, open_port
+from core.drivers.serialport import SerialLike, discard_input, open_port
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
@@ -72,6 +72,7 @@ class LaserStats:
     missed_scans: int = 0  # gaps in the sensor's timestamps
     unexpected: int = 0  # replies nobody asked for, or with a status other than 99
     empty_reads: int = 0  # port reads that timed out with nothing (a silent sensor)
+    stale_bytes: int = 0  # input discarded before start (what piled up while nobody read)
 
 
 class HokuyoLaser:
@@ -130,6 +131,7 @@ class HokuyoLaser:
 
     def start(self) -> Measure:
         """Put the sensor in a known state and start streaming MD over the configured window."""
+        self.stats.stale_bytes += discard_input(self.link)  # a full buffer would swallow QT's reply
         self.request(Command("QT"))  # a stream left running by an earlier host stops here
         self._queue.clear()
         self.request(Command("SCIP2.0"), ok=("00", "0E"))  # 0E: already speaking SCIP 2.0

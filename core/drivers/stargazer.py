@@ -18,7 +18,7 @@ from pathlib import Path
 from core.config import ConfigError, Section
 from core.description import RobotDescription, wrap_pi
 from core.description import load as load_description
-from core.drivers.serialport import SerialLike, open_port
+from core.drivers.serialport import SerialLike, discard_input, open_port
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose
 
@@ -113,6 +113,7 @@ class StarGazerStats:
     unknown_landmark: int = 0  # poses against a landmark that is not in the map
     other: int = 0  # messages nobody asked for
     empty_reads: int = 0
+    stale_bytes: int = 0  # input discarded before start (what piled up while nobody read)
 
 
 class StarGazerDriver:
@@ -189,6 +190,7 @@ class StarGazerDriver:
 
     def start(self) -> None:
         """Stop, write the landmark type and Alone mode, commit with SetEnd, then CalcStart."""
+        self.stats.stale_bytes += discard_input(self.link)  # a full buffer would swallow the replies
         self.stop_calc()
         self.request(Message("#", "MarkType", (self.mark_type,)))
         self.request(Message("#", "MarkMode", ("Alone",)))
