@@ -51,7 +51,7 @@ print(json.dumps(stamps))
 
 
 def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[float]]:
-    spec = rigfile.load(duration=duration, realtime=realtime)
+    spec = rigfile.load(duration=duration, realtime=realtime, core=False)
     work = Path(tempfile.mkdtemp(prefix="bench-rig-"))
     rig = Rig(spec, SCENARIO, work, work / "run.mcap")
     try:

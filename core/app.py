@@ -44,7 +44,7 @@ from core.readers import (
     stargazer_reader,
 )
 from core.telemetry import CYCLE, EVENT, Telemetry
-from core.timebase import TimeBase
+from core.timebase import MASTER, TimeBase
 from core.upper_body import UpperBody
 
 ORDER = {"imu": 0, "encoders": 1, "kinect": 2, "laser": 3, "stargazer": 4}  # equal timestamps
@@ -67,7 +67,8 @@ class StreamState:
     period: float
     samples: int = 0
     newest: float = -math.inf  # master time of the newest sample
-    arrived: float = 0.0  # wall clock (monotonic) of the last report: the stream-lost port timeout
+    since: float = -math.inf  # master time from which its silence counts (the grid's start)
+    arrived: float = 0.0  # wall clock (monotonic) of the last report: the master's port timeout
     lost: bool = False
     errors: int = 0
     last_error: str = ""
@@ -219,9 +220,11 @@ class CoreApp:
         now = time.monotonic()
         for name, s in self.streams.items():
             self.gate.add_stream(name, s.period)
-            s.arrived = now  # a stream silent from here on is lost after timing.stream_timeout
+            s.arrived, s.since = now, self.time.master_newest  # silence counts from here on
             if s.newest > -math.inf:
                 self.gate.observe(name, s.newest)
+        # the grid, for a monitor (and a lockstep rig, which waits at each T_k for the cycle's SYNC)
+        self.event("cycling", first=self.gate.due, period=period)
 
     # -------------------------------------------------------------------------------------- reports
     def _drain(self, timeout: float) -> None:
@@ -260,18 +263,28 @@ class CoreApp:
             if self.gate is not None:
                 self.gate.observe(r.stream, t)
 
+    def _silent(self, name: str, s: StreamState, now: float) -> float:
+        """How long the stream has been silent: every stream but the master on the master's clock (so a
+        run's outcome does not depend on how fast the host is), the master on the wall clock."""
+        if name == MASTER:
+            return now - s.arrived
+        return self.time.master_newest - max(s.newest, s.since)
+
     def _check_lost(self, now: float) -> None:
-        """Declare streams silent for timing.stream_timeout lost. The cycles the lost stream held back are
-        skipped, not run in a burst: a burst would send a volley of SYNCs and make the drives' heartbeat
-        and feedback checks, which count core time and cycles, see a silence that was not there."""
+        """Declare streams silent for timing.stream_timeout (the master: timing.master_timeout) lost. The
+        cycles the lost stream held back are skipped, not run in a burst: a burst would send a volley of
+        SYNCs and make the drives' heartbeat and feedback checks, which count core time and cycles, see
+        a silence that was not there."""
         assert self.gate is not None
+        timing = self.cfg.timing
         for name, s in self.streams.items():
-            if not s.lost and now - s.arrived > self.cfg.timing.stream_timeout:
+            limit = timing.master_timeout if name == MASTER else timing.stream_timeout
+            if not s.lost and (silent := self._silent(name, s, now)) > limit:
                 s.lost = True
                 self.gate.set_lost(name)
                 skipped = self.gate.due
                 self.gate.skip_to(self.time.master_newest)
-                self.event("stream_lost", stream=name, silent_s=now - s.arrived, newest=s.newest,
+                self.event("stream_lost", stream=name, silent_s=silent, newest=s.newest,
                            skipped_cycles=round((self.gate.due - skipped) * self.desc.control.rate_hz))
 
     # ---------------------------------------------------------------------------------------- cycle
@@ -337,7 +350,7 @@ class CoreApp:
 
     def run(self) -> None:
         """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost
-        none runs, and after 2 x timing.stream_timeout without a cycle the drives are quick-stopped."""
+        none runs, and after 2 x timing.master_timeout without a cycle the drives are quick-stopped."""
         if self.gate is None or self.drives is None:
             return  # stopped during start-up
         stop = self.stop
@@ -352,7 +365,7 @@ class CoreApp:
                 last_cycle = now
                 self.stalled = False
             # twice the stream timeout: a silent stream is declared lost first, which frees the gate
-            if not self.stalled and now - last_cycle > 2.0 * self.cfg.timing.stream_timeout:
+            if not self.stalled and now - last_cycle > 2.0 * self.cfg.timing.master_timeout:
                 self.stalled = True
                 self.drives.stop()
                 self.controller.halt()

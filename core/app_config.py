@@ -37,7 +37,8 @@ class SerialDevice:
 
 @dataclass(frozen=True)
 class Timing:
-    stream_timeout: float  # s of wall clock without bytes before a stream is declared lost (a port timeout)
+    stream_timeout: float  # s of master (encoder board) time without a sample before a stream is lost
+    master_timeout: float  # s of wall clock without a sample from the master itself (a port timeout)
     startup_timeout: float  # s of wall clock to wait for the encoder board's first sample
 
 
@@ -110,6 +111,7 @@ def load(path: str | Path) -> CoreConfig:
     s.finish()
     s = top.table("timing") if top.has("timing") else Section({}, top.file, "timing")
     timing = Timing(s.number("stream_timeout", 0.5, min=0.01, max=60.0),
+                    s.number("master_timeout", 0.5, min=0.01, max=600.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
     s.finish()
     telemetry = Telemetry(None, None)

@@ -16,6 +16,7 @@ import contextlib
 import enum
 import heapq
 import itertools
+import math
 import selectors
 import socket
 import threading
@@ -198,6 +199,15 @@ class CanHub:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t0 = clock()
+        # Hold mode (a lockstep rig with the core attached): what socket clients send waits here until
+        # the rig releases it at a time it chose (a cycle boundary), so bus times never depend on when
+        # a frame happened to arrive. Arrival observers see each frame as it comes in.
+        self.hold = False
+        self._held: list[tuple[int, int, int, bool, bytes]] = []  # (arrival number, sender, id, ext, data)
+        self.arrivals = 0  # frames received from socket clients so far (each one's arrival number)
+        # called with (arrival number, sender, id, data)
+        self.arrival_observers: list[Callable[[int, int, int, bytes], None]] = []
+        self.last_arrival = -math.inf  # monotonic wall time of the last frame a socket client sent
 
     # -- control (thread-safe) ---------------------------------------------------------------------------
     def now(self) -> float:
@@ -261,6 +271,26 @@ class CanHub:
             self._clients[c.number] = c
             self.stats.clients += 1
         return LocalNode(self, c)
+
+    def release(self, before: int | None = None) -> int:
+        """Hold mode: put the held frames that arrived before arrival number `before` (default: all) on
+        the bus at the rig's time now, in arrival order; how many."""
+        with self._lock:
+            n = len(self._held) if before is None else sum(1 for h in self._held if h[0] < before)
+            held, self._held = self._held[:n], self._held[n:]
+            now = self.now()
+            for _, sender, can_id, extended, data in held:
+                self._submit(sender, can_id, extended, data, now)
+            self._run_bus()
+            self._flush()
+        return len(held)
+
+    def next_local_delivery(self, after: float) -> float | None:
+        """The end (bus time) of the earliest frame still on the wire to an in-process node after
+        `after`, if any."""
+        with self._lock:
+            ends = [f.end for c in self._clients.values() if c.sock is None for f in c.inbox if f.end > after]
+            return min(ends) if ends else None
 
     def run_bus(self) -> None:
         """Start whatever is due on the bus now (the rig calls it after handing frames in; the hub's
@@ -388,7 +418,14 @@ class CanHub:
                 return
             self.stats.received += 1
             c.ids_sent.add(can_id)
-            self._submit(c.number, can_id, extended, data, now)
+            self.last_arrival = time.monotonic()
+            number, self.arrivals = self.arrivals, self.arrivals + 1
+            for observe in self.arrival_observers:
+                observe(number, c.number, can_id, data)
+            if self.hold:
+                self._held.append((number, c.number, can_id, extended, data))
+            else:
+                self._submit(c.number, can_id, extended, data, now)
         elif body.startswith("open "):
             c.sock.sendall(b"< ok >")
         elif body == "rawmode":

@@ -41,12 +41,24 @@ def core_config(rig: Rig) -> dict[str, Any]:
     # the models the rig emulates, named as the core's schema names them
     for name, model in (("encoders", "mae2-board-v1"), ("laser", "utm-30lx"), ("stargazer", "hld1")):
         cfg[name] = {"model": model, "port": port(name)}
+    if spec.emulated("stargazer") and not spec.realtime:
+        # lockstep start-up runs device time slower than the wall (hil.startup): SetEnd's 2.5 s of
+        # device time need more than the default 100 reads of 0.05 s
+        cfg["stargazer"]["reply_reads"] = 2000
+        cfg["stargazer"]["byte_gap"] = 0.0  # the emulator takes bytes at any rate (time stands still)
     if spec.emulated("kinect"):
         cfg["kinect"] = {"source": EMULATED_KINECT_URI, "openni2": str(FOLDER), "mode": "320x240"}
     else:
         cfg["kinect"] = {"source": spec.devices["kinect"].where}
     cfg["drives"] = {"eds": str(EDS_PATH), "left_node": NODES[0], "right_node": NODES[1],
                      "can": rig.can_options()}
+    if not spec.realtime:
+        # the core's wall-clock bounds, as long as the rig's own: in lockstep the rig's speed, not the
+        # devices', decides how long the wall clock sees the master silent
+        cfg["timing"] = {"startup_timeout": spec.core_startup_timeout,
+                         "master_timeout": max(10.0, spec.core_timeout)}
+    if rig.telemetry is not None:
+        cfg["telemetry"] = {"socket": str(rig.telemetry.path)}
     return cfg
 
 

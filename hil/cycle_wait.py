@@ -1,10 +1,12 @@
-"""The lockstep rig's wait for the core: a hub observer that counts the control cycles the core has
-answered on the bus, and lets the rig block at a cycle boundary until that cycle is answered, with a
-timeout that is counted and reported.
+"""The lockstep rig's wait for the core: counts the control cycles the core has answered on the bus, and
+lets the rig block at a cycle boundary until that cycle is answered, with a timeout that is counted and
+reported.
 
-Decision: a cycle is answered once both drives' RPDO1 and a SYNC have been seen since the last answered
-cycle, in either order (core/drives.py sends the RPDOs, then the SYNC; the issue's wording has the SYNC
-first)."""
+It observes frames as the hub receives them from its socket clients (`CanHub.arrival_observers`); the
+hub holds them (hold mode) until the rig releases a cycle's frames (those up to `end(k)`) at that
+cycle's boundary, so their bus time is the boundary's whenever they arrived. Decision: a cycle is
+answered once both drives' RPDO1 and a SYNC have been seen since the last answered cycle, in either
+order (core/drives.py sends the RPDOs, then the SYNC; the issue's wording has the SYNC first)."""
 
 from __future__ import annotations
 
@@ -12,29 +14,39 @@ import threading
 import time
 
 from core.protocols import canopen as co
-from hil.canhub import BusFrame, Fate
 
 
 class CycleWait:
-    def __init__(self, nodes: tuple[int, ...], *, local: set[int] | frozenset[int] = frozenset()) -> None:
+    def __init__(self, nodes: tuple[int, ...]) -> None:
         self.needed = {co.RPDO_BASE[0] + n for n in nodes} | {co.SYNC_ID}
-        self.local = set(local)  # senders that are not the core (the rig's own nodes)
         self.answered = 0
+        self.ends: list[int] = []  # per answered cycle: the arrival number after its last frame
         self.timeouts: list[int] = []  # cycles the core had not answered in time
         self._seen: set[int] = set()
         self._cond = threading.Condition()
 
-    def record(self, frame: BusFrame) -> None:
-        if frame.fate is not Fate.RELAYED or frame.sender in self.local:
-            return
-        if frame.can_id not in self.needed:
+    def arrived(self, number: int, sender: int, can_id: int, data: bytes) -> None:
+        if can_id not in self.needed:
             return
         with self._cond:
-            self._seen.add(frame.can_id)
+            self._seen.add(can_id)
             if self._seen == self.needed:
                 self.answered += 1
+                self.ends.append(number + 1)
                 self._seen.clear()
                 self._cond.notify_all()
+
+    def end(self, cycle: int) -> int | None:
+        """The arrival number after cycle `cycle`'s last frame (1-based), if it has been answered."""
+        with self._cond:
+            return self.ends[cycle - 1] if cycle <= len(self.ends) else None
+
+    def restart(self) -> None:
+        """Count from here on (the lockstep start-up's SYNCs and RPDOs answer no cycle)."""
+        with self._cond:
+            self.answered = 0
+            self.ends.clear()
+            self._seen.clear()
 
     def wait(self, cycles: int, timeout: float) -> bool:
         """Block until `cycles` cycles are answered, at most `timeout` s of wall time (the wait is the

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import os
+import struct
 import termios
 import tty
 from pathlib import Path
@@ -50,6 +52,14 @@ class PtyPort:
             if exc.errno == errno.EIO:
                 return b""
             raise
+
+    def unread(self) -> int:
+        """Bytes written that the host has not read yet (in the slave's input queue). The kernel moves
+        written bytes there a moment after `write`, so a caller waits a little before trusting a 0."""
+        try:
+            return int(struct.unpack("i", fcntl.ioctl(self._slave, termios.FIONREAD, b"\0" * 4))[0])
+        except OSError:
+            return 0
 
     def write(self, data: bytes) -> int:
         """Send without blocking; what the pty cannot take now is lost and counted, as on a real line."""

@@ -11,6 +11,7 @@ wall clock before each event).
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +32,7 @@ from hil import truth_adapters as ta
 from hil.bus_listener import BusListener
 from hil.canhub import BusFrame, CanHub, Fate, bus_config
 from hil.clock import LockstepClock, RealtimeClock
+from hil.core_process import CoreProcess
 from hil.cycle_wait import CycleWait
 from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs
 from hil.profile import Profile
@@ -38,7 +40,9 @@ from hil.pty import PtyPort
 from hil.recorder import Recorder
 from hil.rigfile import RigSpec
 from hil.scripted_master import Command, ScriptedMaster
+from hil.startup import StartUp
 from hil.tcp import TcpPort
+from hil.telemetry_sink import TelemetrySink
 from hil.timed_recorder import TimedRecorder
 from hil.unix_socket import UnixSocketServer
 from pybullet_world.policy import UserPolicy
@@ -46,6 +50,7 @@ from pybullet_world.world import World
 
 NODES = (1, 2)  # left, right (docs/can.md)
 LASER_FOV = (-3 * math.pi / 4, 3 * math.pi / 4)  # the world's 1081 rays
+START_HOLD = 0.2  # s a button press lasts
 
 
 @dataclass
@@ -55,6 +60,7 @@ class Scenario:
     name: str
     policy: Callable[[RigSpec], UserPolicy]
     drive_command: Command
+    start_press: float | None = None  # s after the run's origin at which the user presses start (0.2 s)
 
 
 class CanRecording:
@@ -127,7 +133,15 @@ class Rig:
         self.listener: BusListener | None = None  # a real bus, recorded
         self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
         self._next_truth = 0.0  # world truth is recorded at the control rate
-        self._next_cycle = 1  # the next control-cycle boundary (core wait)
+        self._next_cycle = 1  # the next control cycle the core must answer (core wait)
+        self._first_cycle = self.period  # T_1 = its boundary; with the core attached, from `cycling`
+        self.core: CoreProcess | None = None
+        self._start_core: Callable[[], CoreProcess] | None = None
+        self.origin = 0.0  # world time from which a run's duration counts (see run)
+        self._begun = False  # the scenario has begun (after the core's start-up)
+        self.startup: StartUp | None = None
+        self.core_exit: int | None = None
+        self.telemetry = (TelemetrySink(workdir / "telemetry.sock", self.recorder) if spec.core else None)
         try:
             self._build()
         except BaseException:
@@ -158,14 +172,15 @@ class Rig:
             self._serial("mti", mti, lambda: ta.mti(tr.get("imu", w.imu)))
         if spec.emulated("encoders"):
             self._serial("encoders", EncoderBoard(seed=seed + 1),
-                         lambda: ta.encoders(tr.get("joints", w.joints)))
+                         lambda: ta.encoders(tr.get("joints", w.joints), start=self._start_held()))
         if spec.emulated("laser"):
             self._serial("laser", Utm30lx(seed=seed + 2), tr.laser, LaserLink)
         if spec.emulated("stargazer"):
             marks = LandmarkMap.load()
             mount = self.desc.stargazer.xyz
             sg = StarGazer(list(marks.landmarks.values()), mount_xy=(float(mount[0]), float(mount[1])),
-                           seed=seed + 3)
+                           seed=seed + 3,
+                           missed_calc_stops=spec.devices["stargazer"].options["missed_calc_stops"])
             self._serial("stargazer", sg, lambda: ta.stargazer(tr.get("pose", w.pose)))
         if spec.emulated("kinect"):
             sock = UnixSocketServer(self.workdir / "kinect.sock")
@@ -188,10 +203,10 @@ class Rig:
                              encoder_counts=d.motor.encoder_counts, gear_ratio=d.base.gear_ratio)
         self.drives = [DriveNode(Cia402Drive(n, params), self.hub.attach())
                        for n in NODES]
-        local = {dn.node.number for dn in self.drives}
-        if self.spec.wait_for_core:
-            self.cycle_wait = CycleWait(NODES, local=local)
-            self.hub.add_recorder(self.cycle_wait)
+        if self.spec.wait_for_core:  # the core is the master: its frames wait for the cycle boundary
+            self.cycle_wait = CycleWait(NODES)
+            self.hub.arrival_observers.append(self.cycle_wait.arrived)
+            self.hub.hold = True
         else:  # no core: a scripted master drives the drives over the bus
             self.master = ScriptedMaster(self.hub.attach(), self.scenario.drive_command,
                                          period=self.period, nodes=NODES, wheel_radius=d.base.wheel_radius,
@@ -216,62 +231,118 @@ class Rig:
         return {link.name: link.where for link in self.links}
 
     # -- running ----------------------------------------------------------------------------------------
+    def attach_core(self, start: Callable[[], CoreProcess]) -> None:
+        """How to start the core's process on this rig's configuration; `run` starts it at the rig
+        file's core.start_at (the devices were switched on at 0, as on the robot) and, in lockstep,
+        runs its start-up (hil.startup) before the first cycle."""
+        self._start_core = start
+
+    def next_event_time(self) -> float:
+        """The next physics step or serial device event (control-cycle boundaries are the loop's)."""
+        due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
+        return min(self.world.t + self.world.dt, *due)
+
+    def event(self, t: float) -> int:
+        """Everything due at t (the clock stands at t): a physics step if one is due, the serial devices,
+        the CAN side, the truth record. Returns how many emissions were written."""
+        world = self.world
+        physics = t >= world.t + world.dt - 1e-12
+        if physics:
+            with self.profile.part("physics"):
+                world.step()
+        written = self.serial_step(t)
+        if physics:
+            self.can_step(t)
+            if t >= self._next_truth - 1e-9:
+                self._record_truth(t)
+                self._next_truth += self.period
+        return written
+
     def run(self, duration: float | None = None) -> RunReport:
-        """Run until world time `duration` (default: the rig file's), every event up to it included; a
-        later call goes on from there."""
-        end = self.spec.duration if duration is None else duration
-        world, clock, prof = self.world, self.clock, self.profile
+        """Run until world time `origin + duration` (default: the rig file's duration), every event up to
+        it included; a later call goes on from there. `origin` is 0 without a core, else the time at
+        which the scenario begins: the core's first cycle in lockstep, its start in real time. A core
+        is started at core.start_at; in lockstep its start-up comes first (hil.startup), then the rig
+        waits at each of the core's cycle boundaries for its answer."""
+        clock, prof = self.clock, self.profile
+        if self._start_core is not None:
+            self._power_on(self.spec.core_start_at)
+            self.core, self._start_core = self._start_core(), None
+            self.origin = self.spec.core_start_at
+        if self.core is not None and self.cycle_wait is not None and self.startup is None:
+            self.startup = StartUp(self, self.spec.core_startup_timeout)
+            r = self.startup.run()
+            self.recorder.json("/rig/startup", r.t, self.startup.record())
+            self._first_cycle = self.origin = r.first_cycle
+            self.cycle_wait.restart()
+        end = self.origin + (self.spec.duration if duration is None else duration)
+        self._begun = True
         report = RunReport(end, {})
         clock.start()
         while True:
-            t_phys = world.t + world.dt
-            due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
-            t_cycle = self._next_cycle * self.period if self.cycle_wait is not None else math.inf
-            t = min(t_phys, t_cycle, *due)
+            t_cycle = self._first_cycle + (self._next_cycle - 1) * self.period + self.spec.cycle_lag
+            if self.cycle_wait is None:
+                t_cycle = math.inf
+            t = min(self.next_event_time(), t_cycle)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
             with prof.part("pacing"):
                 clock.advance(t)
             report.max_lateness = max(report.max_lateness, clock.lateness())
             if t == t_cycle and self.cycle_wait is not None:
-                # The core answers cycle k with its SYNC and RPDOs while time stands at T_k.
+                # The core answers cycle k with its SYNC and RPDOs once its inputs are complete up to T_k,
+                # which they are, whatever the streams' phases, by T_k + cycle_lag; the hub held them
+                # (and whatever the core sent before them), and they go on the wire now, at that time.
                 with prof.part("core wait"):
                     self.cycle_wait.wait(self._next_cycle, self.spec.core_timeout)
+                assert self.hub is not None
+                self.hub.release(self.cycle_wait.end(self._next_cycle))
                 self._next_cycle += 1
                 continue
-            physics = t == t_phys
-            if physics:
-                with prof.part("physics"):
-                    world.step()
-            self._serial_step(t)
-            if physics:
-                self._can_step(t)
-                if t >= self._next_truth - 1e-9:
-                    self._record_truth(t)
-                    self._next_truth += self.period
-        report.duration = world.t
+            self.event(t)
+            if self.telemetry is not None:
+                with prof.part("core telemetry"):
+                    self.telemetry.poll()
+        report.duration = self.world.t
         report.bytes_out = {link.name: link.bytes_out for link in self.links}
         report.tx_dropped = {link.name: int(getattr(link.port, "tx_dropped", 0)) for link in self.links}
         if self.cycle_wait is not None:
             report.cycles_waited = self._next_cycle - 1
             report.core_timeouts = list(self.cycle_wait.timeouts)
-            self.recorder.json("/rig/core_wait", world.t, {"cycles": report.cycles_waited,
-                                                           "timeouts": report.core_timeouts})
+            self.recorder.json("/rig/core_wait", self.world.t, {"cycles": report.cycles_waited,
+                                                                "timeouts": report.core_timeouts})
         return report
 
-    def _serial_step(self, t: float) -> None:
+    def _start_held(self) -> bool:
+        """The handle's start button, as the scenario's user presses it (only once the run has begun)."""
+        p = self.scenario.start_press
+        return p is not None and self._begun and 0.0 <= self.world.t - (self.origin + p) < START_HOLD
+
+    def _power_on(self, until: float) -> None:
+        """The devices' time before the core starts: they boot, stream, fill their buffers."""
+        self.clock.start()
+        while (t := self.next_event_time()) <= until + 1e-9 and not self.stopping:
+            self.clock.advance(t)
+            self.event(t)
+
+    def serial_step(self, t: float) -> int:
+        """Poll every port, step the devices that are due, write their emissions in time order across
+        devices (ties by device order); how many were written."""
         out = []
         for i, link in enumerate(self.links):
             with self.profile.part(f"emulator {link.name}"):
                 link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
-        out.sort(key=lambda x: (x[0], x[1]))  # emissions written in time order across devices
+        out.sort(key=lambda x: (x[0], x[1]))
         for _, i, e in out:
             with self.profile.part(f"emulator {self.links[i].name}"):
                 self.links[i].write(e)
+        return len(out)
 
-    def _can_step(self, t: float) -> None:
+    def can_step(self, t: float) -> None:
+        """The CAN side at t: the scripted master's frames, the bus, both drives with the world's wheel
+        state, the bus again; the drives' torques go to the world's wheels."""
         if self.hub is None:
             return
         with self.profile.part("hub"):
@@ -304,7 +375,9 @@ class Rig:
 
     # -- teardown ---------------------------------------------------------------------------------------
     def close(self) -> None:
-        """Always leaves a finished recording."""
+        """Always leaves a finished recording (the core is stopped first: its last words are recorded)."""
+        if self.core is not None:
+            self._stop_core()
         if self.hub is not None:
             self.hub.stop()
             self.hub = None
@@ -314,8 +387,28 @@ class Rig:
         for link in self.links:
             link.port.close()
         self.links = []
+        if self.telemetry is not None:
+            self.telemetry.close()
+            self.telemetry = None
         self.recorder.finish()
         self.world.close()
+
+    def _stop_core(self) -> None:
+        """SIGTERM; its quick stop goes on the bus unheld and its last telemetry (`stopped`) is recorded."""
+        assert self.core is not None
+        core, self.core = self.core, None
+        core.proc.terminate()
+        deadline = time.monotonic() + 10.0
+        if self.hub is not None:
+            self.hub.hold = False
+            self.hub.release()
+        while core.running() and time.monotonic() < deadline:
+            if self.telemetry is not None:
+                self.telemetry.poll()
+            time.sleep(0.005)
+        self.core_exit = core.stop()
+        if self.telemetry is not None:
+            self.telemetry.poll()
 
     def __enter__(self) -> Rig:
         return self

@@ -42,6 +42,10 @@ class RigSpec:
     realtime: bool
     wait_for_core: bool
     core_timeout: float
+    cycle_lag: float  # s after T_k at which a lockstep rig waits for the core's cycle k (see rig.toml)
+    core: bool  # start the core's production entry point as its own process on the rig
+    core_startup_timeout: float
+    core_start_at: float  # world time at which the core's process starts (the devices power on at 0)
     out: Path
     chunk_size: int
 
@@ -72,6 +76,12 @@ def _device(sec: Section, name: str) -> DeviceSpec:
         transport = sec.text("transport", "usb", choices=("usb", "ethernet"))
         spec = DeviceSpec(name, True, options={"transport": transport,
                                                 "tcp_port": sec.integer("tcp_port", 0, min=0, max=65535)})
+    elif name == "stargazer":
+        # Decision: 0 by default. A missed CalcStop is answered by the driver's own wall-clock retry, and
+        # while a host waits on the wall a lockstep rig cannot tell whether to run time: not reproducible.
+        # The retry is tested in tests/test_stargazer.py (the driver against `lead-hil emulate stargazer`).
+        spec = DeviceSpec(name, True, options={
+            "missed_calc_stops": sec.integer("missed_calc_stops", 0, min=0, max=10)})
     elif name == "drives":
         spec = DeviceSpec(name, True, options={"bitrate": sec.integer("bitrate", 1_000_000, min=10_000,
                                                                        max=1_000_000)})
@@ -82,11 +92,11 @@ def _device(sec: Section, name: str) -> DeviceSpec:
 
 
 def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: float | None = None,
-         realtime: bool | None = None, out: str | Path | None = None) -> RigSpec:
+         realtime: bool | None = None, out: str | Path | None = None, core: bool | None = None) -> RigSpec:
     """Read a rig file; the keyword arguments (the command line's) override the file's values."""
     top = Section.load(path)
-    world, clock, rec = (top.table(n) if top.has(n) else Section({}, top.file, n)  # defaults suffice
-                         for n in ("world", "clock", "recorder"))
+    world, clock, rec, core_sec = (top.table(n) if top.has(n) else Section({}, top.file, n)  # defaults do
+                               for n in ("world", "clock", "recorder", "core"))
     devs = top.table("devices")
     devices = {}
     for name in list(devs.keys()):
@@ -100,6 +110,9 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
     file_duration = world.number("duration", 10.0, min=0.0)
     file_realtime = clock.text("mode", "lockstep", choices=("lockstep", "realtime")) == "realtime"
     file_out = rec.text("out", "runs")
+    file_core = core_sec.flag("run", False)
+    run_core = file_core if core is None else core
+    is_realtime = file_realtime if realtime is None else realtime
     spec = RigSpec(
         file=str(path), devices=devices,
         floor=world.text("floor", "flat", choices=("flat", "rough")),
@@ -107,12 +120,17 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         policy=world.text("policy", "goal", choices=("goal", "none")),
         pace=world.number("pace", 0.6, min=0.0, max=1.6),
         duration=file_duration if duration is None else duration,
-        realtime=file_realtime if realtime is None else realtime,
-        wait_for_core=clock.flag("wait_for_core", False),
+        realtime=is_realtime,
+        # with the core attached, a lockstep rig always waits for it: that is what makes runs reproducible
+        wait_for_core=clock.flag("wait_for_core", False) or (run_core and not is_realtime),
         core_timeout=clock.number("core_timeout", 2.0, min=0.0),
+        cycle_lag=clock.number("cycle_lag", 0.04, min=0.0, max=1.0),
+        core=run_core,
+        core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0),
+        core_start_at=core_sec.number("start_at", 1.0, min=0.0),
         out=Path(file_out if out is None else out),
         chunk_size=rec.integer("chunk_size", 256 * 1024, min=1024),
     )
-    for sec in (world, clock, rec, devs, top):
+    for sec in (world, clock, rec, core_sec, devs, top):
         sec.finish()
     return spec

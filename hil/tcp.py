@@ -7,7 +7,10 @@ It listens on one address and serves one host at a time, with the read/write/fil
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import socket
+import struct
+import termios
 
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 
@@ -97,6 +100,17 @@ class TcpPort:
             self._hang_up()
             return
         del self._pending[:n]
+
+    def unread(self) -> int:
+        """Bytes not yet sent or not yet acknowledged by the host's kernel (SIOCOUTQ): an upper bound of
+        what the host has still to read is not visible over TCP, so this is the best a rig can see."""
+        if self._client is None:
+            return 0
+        try:
+            outq = int(struct.unpack("i", fcntl.ioctl(self._client.fileno(), termios.TIOCOUTQ, b"\0" * 4))[0])
+        except OSError:
+            outq = 0
+        return len(self._pending) + outq
 
     def close(self) -> None:
         self._hang_up()

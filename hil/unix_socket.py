@@ -7,9 +7,11 @@ a host that reconnects replaces the previous one, and output with no host attach
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import socket
 import struct
+import termios
 from pathlib import Path
 
 
@@ -81,6 +83,15 @@ class UnixSocketServer:
             self._client = None
             return 0
         return len(data)
+
+    def unread(self) -> int:
+        """Non-zero while the host has not read everything sent (SIOCOUTQ: the send buffer's use)."""
+        if self._client is None:
+            return 0
+        try:
+            return int(struct.unpack("i", fcntl.ioctl(self._client.fileno(), termios.TIOCOUTQ, b"\0" * 4))[0])
+        except OSError:
+            return 0
 
     def close(self) -> None:
         if self._client is not None:

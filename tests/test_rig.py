@@ -13,7 +13,6 @@ import threading
 import time
 import tomllib
 from collections import defaultdict
-from functools import partial
 from pathlib import Path
 
 import can
@@ -25,7 +24,6 @@ from mcap_protobuf.decoder import DecoderFactory
 from conftest import ROOT, lead_hil, project_env
 from core.config import ConfigError
 from hil import rigfile
-from hil.canhub import BusFrame, Fate
 from hil.core_config import core_config, to_toml
 from hil.cycle_wait import CycleWait
 from hil.rig import Rig
@@ -39,7 +37,7 @@ DURATION = 2.5
 
 
 def lockstep_run(tmp: Path, name: str, seed: int, duration: float = DURATION) -> Path:
-    spec = rigfile.load(seed=seed, duration=duration)
+    spec = rigfile.load(seed=seed, duration=duration, core=False)
     mcap = tmp / f"{name}.mcap"
     work = tmp / name
     work.mkdir()
@@ -243,24 +241,25 @@ def test_the_core_wait_reports_cycles_nobody_answered(tmp_path: Path) -> None:
     env = tmp_path / "wait.toml"
     env.write_text(rigfile.DEFAULT_PATH.read_text().replace("wait_for_core = false", "wait_for_core = true")
                    .replace("core_timeout = 2.0", "core_timeout = 0.01"))
-    spec = rigfile.load(env, duration=0.1)
+    spec = rigfile.load(env, duration=0.1, core=False)
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
         assert rig.master is None  # the core is the master: the rig sends no commands of its own
         report = rig.run()
-    assert report.cycles_waited == 5 and report.core_timeouts == [1, 2, 3, 4, 5]
-    assert json.loads(by_topic(tmp_path / "wait.mcap")["/rig/core_wait"][0][1])["timeouts"] == [1, 2, 3, 4, 5]
+    # boundaries T_k + cycle_lag (0.04 s) up to 0.1 s: k = 1, 2, 3
+    assert report.cycles_waited == 3 and report.core_timeouts == [1, 2, 3]
+    assert json.loads(by_topic(tmp_path / "wait.mcap")["/rig/core_wait"][0][1])["timeouts"] == [1, 2, 3]
 
 
 
 def test_the_lockstep_rig_stops_at_each_cycle_until_the_core_answers(tmp_path: Path) -> None:
     env = tmp_path / "wait.toml"
     env.write_text(rigfile.DEFAULT_PATH.read_text().replace("wait_for_core = false", "wait_for_core = true"))
-    spec = rigfile.load(env, duration=0.2)
+    spec = rigfile.load(env, duration=0.2, core=False)
     work = tmp_path / "work"
     work.mkdir()
-    cycles = round(0.2 * 50)
+    cycles = round((0.2 - spec.cycle_lag) * 50)  # the boundaries T_k + cycle_lag up to 0.2 s
     with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
         done = threading.Event()
 
@@ -283,10 +282,11 @@ def test_the_lockstep_rig_stops_at_each_cycle_until_the_core_answers(tmp_path: P
     assert report.cycles_waited == cycles and report.core_timeouts == []
     frames = [json.loads(d) | {"t": t / 1e9} for t, d in by_topic(tmp_path / "wait.mcap")["/can/can0"]]
     syncs = [f["t"] - f["wire_time"] for f in frames if f["arbitration_id"] == 0x080]
-    # each cycle's frames went on the wire while time stood at its boundary T_k = k / 50 s (the SYNC
-    # after the two RPDOs, so it starts their wire times later)
-    assert np.allclose(np.array(syncs) - np.arange(1, cycles + 1) * 0.02, syncs[0] - 0.02, atol=1e-9)
-    assert 0 < syncs[0] - 0.02 < 0.001
+    # each cycle's frames went on the wire while time stood at its boundary T_k + cycle_lag, T_k = k / 50 s
+    # (the SYNC after the two RPDOs, so it starts their wire times later)
+    boundaries = np.arange(1, cycles + 1) * 0.02 + spec.cycle_lag
+    assert np.allclose(np.array(syncs) - boundaries, syncs[0] - boundaries[0], atol=1e-9)
+    assert 0 < syncs[0] - boundaries[0] < 0.001
 
 
 def test_the_laser_s_ethernet_variant_serves_scip_on_tcp(tmp_path: Path) -> None:
@@ -294,7 +294,7 @@ def test_the_laser_s_ethernet_variant_serves_scip_on_tcp(tmp_path: Path) -> None
     data["devices"]["laser"]["transport"] = "ethernet"
     env = tmp_path / "eth.toml"
     env.write_text(to_toml(data))
-    spec = rigfile.load(env, duration=0.3)
+    spec = rigfile.load(env, duration=0.3, core=False)
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "eth.mcap") as rig:
@@ -317,7 +317,7 @@ def test_a_real_shared_bus_is_recorded_and_an_adapter_is_left_to_the_core(tmp_pa
                                  "can": {"interface": "virtual", "channel": f"rig-{tmp_path.name}"}}
     env = tmp_path / "bus.toml"
     env.write_text(to_toml(data))
-    spec = rigfile.load(env, duration=0.05)
+    spec = rigfile.load(env, duration=0.05, core=False)
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "bus.mcap") as rig, \
@@ -339,16 +339,16 @@ def test_a_real_shared_bus_is_recorded_and_an_adapter_is_left_to_the_core(tmp_pa
 
 @pytest.mark.parametrize("order", [(0x201, 0x202, 0x080), (0x080, 0x202, 0x201)])
 def test_a_cycle_is_answered_by_both_rpdos_and_a_sync_in_either_order(order: tuple[int, ...]) -> None:
-    wait = CycleWait((1, 2), local={1})
-    frame = partial(BusFrame, 0, 2, extended=False, data=b"", arrival=0.0, start=0.0, end=0.0,
-                    fate=Fate.RELAYED)
-    wait.record(BusFrame(0, 1, 0x080, False, b"", 0.0, 0.0, 0.0, Fate.RELAYED))  # the rig's own node
-    for cob in order[:2]:
-        wait.record(frame(can_id=cob))
+    wait = CycleWait((1, 2))
+    for i, cob in enumerate(order[:2]):
+        wait.arrived(i, 5, cob, bytes(6))
     assert wait.answered == 0 and not wait.wait(1, timeout=0.0) and wait.timeouts == [1]
-    wait.record(frame(can_id=order[2]))
-    wait.record(frame(can_id=0x181))  # a TPDO: not part of the answer
-    assert wait.answered == 1 and wait.wait(1, timeout=0.0)
+    assert wait.end(1) is None
+    wait.arrived(2, 5, order[2], bytes(6))
+    wait.arrived(3, 5, 0x181, bytes(6))  # a TPDO: not part of the answer
+    assert wait.answered == 1 and wait.wait(1, timeout=0.0) and wait.end(1) == 3
+    wait.restart()
+    assert wait.answered == 0 and wait.end(1) is None
 
 
 @pytest.mark.slow

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
-from core.drivers.serialport import SerialLike, discard_input, open_port
+from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
@@ -105,7 +105,7 @@ class HokuyoLaser:
 
     def _read(self) -> list[Reply | Scan]:
         try:
-            data = self.link.read(self.READ_SIZE)
+            data = read_ready(self.link, self.READ_SIZE)
         except OSError as exc:  # pyserial's SerialException too: the port went away
             raise LaserError(f"reading the laser's port failed: {exc}") from exc
         if not data:

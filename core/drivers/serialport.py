@@ -43,6 +43,15 @@ def read_some(port: SerialLike) -> bytes | None:
         return None
 
 
+def read_ready(port: SerialLike, limit: int) -> bytes:
+    """What has arrived (up to `limit`), else the first byte within the port's timeout: a tty says how
+    much it holds, and a read of more would hold what came until the timeout. pyserial's socket://
+    port only says whether it holds anything, so there a read of `limit` waits out its timeout."""
+    if isinstance(port, serial.Serial) and port.is_open:  # a closed one raises in read, as it should
+        return port.read(min(limit, max(1, port.in_waiting)))
+    return port.read(limit)
+
+
 def discard_input(port: SerialLike) -> int:
     """Drop what piled up in the port's input while the host was busy elsewhere (a device streams from
     power-on): behind a full buffer the reply to the next request would be lost. Returns the bytes dropped."""

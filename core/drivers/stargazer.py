@@ -18,7 +18,7 @@ from pathlib import Path
 from core.config import ConfigError, Section
 from core.description import RobotDescription, wrap_pi
 from core.description import load as load_description
-from core.drivers.serialport import SerialLike, discard_input, open_port
+from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose
 
@@ -155,7 +155,7 @@ class StarGazerDriver:
 
     def _read(self) -> list[Message | Pose]:
         try:
-            data = self.link.read(self.READ_SIZE)
+            data = read_ready(self.link, self.READ_SIZE)
         except OSError as exc:  # pyserial's SerialException too: the port went away
             raise StarGazerError(f"reading the StarGazer's port failed: {exc}") from exc
         if not data:

@@ -1,5 +1,6 @@
-"""`lead-hil run SCENARIO`: one run of the rig (world, emulated devices, CAN hub, recorder) to an MCAP
-file; until the core is attached, the drives are driven by the scenario's scripted command."""
+"""`lead-hil run SCENARIO`: one run of the rig (world, emulated devices, CAN hub, recorder) with the core
+as its own process on the rig's ports, to an MCAP file. `--no-core`: the drives are driven by the
+scenario's scripted command instead (the rig alone, as a producer of device data)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ from typing import Any
 
 from core.config import ConfigError
 from hil import rigfile
-from hil.core_config import write_core_config
+from hil.core_config import core_env, write_core_config
+from hil.core_process import CoreProcess
 from hil.rig import Rig, Scenario
 from hil.scenarios import walk
+from hil.startup import StartUpError
 from hil.stream_hosts import start_streams
 
 SCENARIOS: dict[str, Scenario] = {"walk": walk.SCENARIO}
@@ -31,9 +34,11 @@ def register(sub: Any) -> None:
                    help="rig file (TOML; default: all emulated, hil/data/rig.toml)")
     p.add_argument("--out", type=Path, default=None,
                    help="directory for the recording (default: the rig file's)")
+    p.add_argument("--no-core", action="store_true",
+                   help="do not start the core: a scripted master drives the drives")
     p.add_argument("--start-streams", action="store_true",
-                   help="no core attached: start the laser, StarGazer and Kinect streams as their "
-                        "drivers would")
+                   help="with --no-core: start the laser, StarGazer and Kinect streams as their drivers "
+                        "would")
     p.set_defaults(func=run)
 
 
@@ -47,7 +52,7 @@ def _name(out: Path, scenario: str, seed: int) -> Path:
 def run(args: argparse.Namespace) -> int:
     try:
         spec = rigfile.load(args.env, seed=args.seed, duration=args.duration, realtime=args.realtime,
-                            out=args.out)
+                            out=args.out, core=False if args.no_core else None)
     except ConfigError as exc:
         print(f"lead-hil run: {exc}", file=sys.stderr)
         return 2
@@ -59,14 +64,28 @@ def run(args: argparse.Namespace) -> int:
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
         for name, where in rig.ports().items():
             print(f"{name}: {where}", flush=True)
-        hosts = start_streams(rig.ports()) if args.start_streams else None
-        report = rig.run()
+        if spec.core:
+            log = mcap.with_suffix(".core.log")
+            env = core_env(rig)
+            rig.attach_core(lambda: CoreProcess(core_toml, log, env))
+            print(f"core: python -m core --config {core_toml} (output in {log})", flush=True)
+        hosts = start_streams(rig.ports()) if args.start_streams and not spec.core else None
+        try:
+            report = rig.run()
+        except StartUpError as exc:
+            print(f"lead-hil run: {exc}", file=sys.stderr)
+            return 1
         if hosts is not None:
             hosts.close()
     print(f"wrote {mcap} ({mcap.stat().st_size} bytes, {report.duration:.2f} s of world time, "
           f"{'real time' if spec.realtime else 'lockstep'})")
     print(f"wrote {core_toml} (the core's configuration for these ports)")
     print("device bytes: " + ", ".join(f"{k} {v}" for k, v in report.bytes_out.items()))
+    if rig.startup is not None:
+        r = rig.startup.report
+        print(f"core start-up: {r.wall:.1f} s, cycling from T_0 = {r.first_cycle:.3f} s of world time")
+    if rig.core_exit is not None:
+        print(f"core: exit status {rig.core_exit}")
     if report.core_timeouts:
         print(f"the core did not answer {len(report.core_timeouts)} of {report.cycles_waited} cycles in time")
     return 0

@@ -29,4 +29,4 @@ def policy(spec: RigSpec) -> UserPolicy:
     return GoalSeekingPolicy(WAYPOINTS, pace=spec.pace)
 
 
-SCENARIO = Scenario("walk", policy, drive_command)
+SCENARIO = Scenario("walk", policy, drive_command, start_press=0.5)  # the lead starts 0.5 s in

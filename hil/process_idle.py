@@ -1,0 +1,61 @@
+"""Whether a process is waiting: every one of its threads asleep (Linux /proc task states), and how
+often its threads have gone to sleep so far.
+
+A thread with work to do is running or runnable (R), or in uninterruptible I/O (D); one that waits for
+input, a timer or a lock is sleeping (S). Waking a thread makes it runnable at once, so "every thread S"
+with nothing left unread in its inputs means the process has done all it can with what it was given.
+A wake-up that was over before anyone looked still shows: each return to sleep counts a voluntary
+context switch.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    asleep: bool  # the process exists and all its threads are sleeping
+    sleeps: int  # voluntary context switches of all its threads so far
+
+
+def _tasks(pid: int) -> list[str]:
+    try:
+        return os.listdir(f"/proc/{pid}/task")
+    except FileNotFoundError:
+        return []
+
+
+def thread_states(pid: int) -> list[str]:
+    """The state letter of each of the process's threads ([] once it has gone)."""
+    out = []
+    for tid in _tasks(pid):
+        try:
+            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+        except (FileNotFoundError, ProcessLookupError):
+            continue  # the thread ended meanwhile
+        out.append(stat[stat.rindex(")") + 2])  # the name in parentheses may hold spaces
+    return out
+
+
+def snapshot(pid: int) -> Snapshot:
+    states, sleeps = [], 0
+    for tid in _tasks(pid):
+        try:
+            status = Path(f"/proc/{pid}/task/{tid}/status").read_text()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        for line in status.splitlines():
+            if line.startswith("State:"):
+                states.append(line.split()[1])
+            elif line.startswith("voluntary_ctxt_switches:"):
+                sleeps += int(line.split()[1])
+    return Snapshot(bool(states) and all(s == "S" for s in states), sleeps)
+
+
+def asleep(pid: int) -> bool:
+    """True if the process exists and all its threads are sleeping (S)."""
+    states = thread_states(pid)
+    return bool(states) and all(s == "S" for s in states)

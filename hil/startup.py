@@ -1,0 +1,161 @@
+"""The lockstep rig's start-up with the core attached: from the core's first byte to its `cycling` event.
+
+While the core configures its devices, what each device answers (and when its streams start) depends on
+the time at which each command reaches it, so time must not run while the core is busy. The rule:
+- Time stands still while the core works: its bytes are answered at the time the rig stands at, and its
+  CAN frames are released onto the bus then (the hub holds them) and delivered when their wire time has
+  passed (the only way time moves then).
+- Time runs only while the core waits: every thread of its process asleep and none woken (hil.process_idle)
+  for CONFIRM s, nothing the rig wrote left unread, nothing new from it; then one event runs, and the
+  rule is applied again. A core that waits for a device's own time (a drive booting, the StarGazer's parameter
+  update, the first encoder sample) gets it that way, an event at a time.
+So the core's commands meet the same device times in every run, whatever the machine's load. The
+start-up is recorded on /rig/startup (how often time stood still, how many events, how long it took).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from hil.process_idle import Snapshot, snapshot
+
+if TYPE_CHECKING:
+    from hil.rig import Rig
+
+CONFIRM = 0.001  # s the core must be seen waiting, with nothing new, before time runs (the hub's thread
+# and the kernel's pty buffers pass on what it sent a moment later)
+LANDING_MAX = 0.02  # s after a write within which its bytes are seen arriving (measured p99.9: 40 us)
+
+
+class StartUpError(RuntimeError):
+    """The core ended, or did not start cycling in time; the message says which and what it said."""
+
+
+@dataclass
+class StartUpReport:
+    t: float = 0.0  # world time at the `cycling` event
+    wall: float = 0.0  # s it took
+    holds: int = 0  # times time stood still for the core
+    events: int = 0  # events run while starting
+    first_cycle: float = 0.0  # T_0, the core's first cycle (from `cycling`)
+    landing_timeouts: int = 0  # writes whose arrival was not seen within LANDING_MAX (assumed landed)
+
+
+class StartUp:
+    def __init__(self, rig: Rig, timeout: float) -> None:
+        self.rig, self.timeout = rig, timeout
+        self.report = StartUpReport()
+        self._last_activity = -1.0  # wall time of the core's last byte or frame (never: < 0)
+        self._last_write = 0.0
+        self._landed = True  # the last write's bytes have been seen arriving (see _drained)
+        self._snap = Snapshot(False, 0)  # the core process's state at the last look
+        self._sleeps_at_write = 0
+
+    # -- what the core does ----------------------------------------------------------------------------
+    def _serve(self, t: float) -> bool:
+        """Answer whatever the core sent, at time t; True if it had sent something."""
+        rig = self.rig
+        active = False
+        for link in rig.links:
+            before = len(link.rx)
+            link.poll(t)
+            active |= len(link.rx) > before
+        if active:
+            self._written(rig.serial_step(t))
+        if rig.hub is not None and rig.hub.release():
+            active = True
+            rig.can_step(t)
+        if rig.hub is not None and rig.hub.last_arrival > self._last_activity:
+            active = True
+        if active:
+            self._last_activity = time.monotonic()
+        return active
+
+    def _written(self, n: int) -> None:
+        if n:
+            self._last_write = time.monotonic()
+            self._landed = False
+            self._sleeps_at_write = self._snap.sleeps  # taken before the write
+
+    def _unread(self) -> int:
+        return sum(int(getattr(link.port, "unread", lambda: 0)()) for link in self.rig.links)
+
+    def _drained(self, snap: Snapshot) -> bool:
+        """Nothing the rig wrote is left for the core to read. A pty hands written bytes on a moment
+        later (a kernel worker): until they have been seen unread, or the core seen awake (or woken
+        since: its sleep count), after the last write, "nothing unread" may mean "not there yet";
+        LANDING_MAX bounds that wait (counted)."""
+        unread = self._unread()
+        if not self._landed:
+            if unread or not snap.asleep or snap.sleeps != self._sleeps_at_write:
+                self._landed = True
+            elif time.monotonic() - self._last_write > LANDING_MAX:
+                self._landed = True
+                self.report.landing_timeouts += 1
+            else:
+                return False
+        return unread == 0
+
+    # -- the loop --------------------------------------------------------------------------------------
+    def run(self) -> StartUpReport:
+        rig = self.rig
+        assert rig.core is not None and rig.telemetry is not None
+        wall0 = time.monotonic()
+        deadline = wall0 + self.timeout
+        held = False
+        waiting_since: float | None = None  # wall time since which the core has been seen waiting
+        while (cycling := rig.telemetry.event("cycling")) is None:
+            rig.telemetry.poll()
+            if not rig.core.running():
+                raise StartUpError(f"the core ended during its start-up (exit status "
+                                   f"{rig.core.proc.returncode}):\n{rig.core.tail()}")
+            now = time.monotonic()
+            if now > deadline:
+                raise StartUpError(f"the core did not start cycling within {self.timeout} s; it said:\n"
+                                   f"{rig.core.tail()}")
+            t = rig.clock.now()
+            before, self._snap = self._snap, snapshot(rig.core.proc.pid)
+            if self._snap.sleeps != before.sleeps:
+                waiting_since = None  # it did something since the last look
+            if self._serve(t):
+                held, waiting_since = True, None
+                continue
+            wire = rig.hub.next_local_delivery(t) if rig.hub is not None else None
+            if wire is not None:  # the core's frames (and the answers) take their wire time
+                self._step(wire, can_only=True)
+                waiting_since = None
+                continue
+            started = self._last_activity >= 0
+            if not started or not self._drained(self._snap) or not self._snap.asleep:
+                waiting_since = None
+                time.sleep(0.0002)
+                continue
+            if waiting_since is None or now - waiting_since < CONFIRM:
+                waiting_since = now if waiting_since is None else waiting_since
+                time.sleep(0.0002)
+                continue
+            if held:
+                self.report.holds += 1
+                held = False
+            self._step(rig.next_event_time(), can_only=False)
+            waiting_since = None
+        self.report.t = rig.clock.now()
+        self.report.wall = time.monotonic() - wall0
+        self.report.first_cycle = float(cycling["first"])
+        return self.report
+
+    def _step(self, t: float, *, can_only: bool) -> None:
+        rig = self.rig
+        rig.clock.advance(t)
+        self.report.events += 1
+        if can_only:
+            rig.can_step(t)
+            return
+        self._written(rig.event(t))
+
+    def record(self) -> dict[str, Any]:
+        r = self.report
+        return {"t": r.t, "wall_s": r.wall, "holds": r.holds, "events": r.events,
+                "first_cycle": r.first_cycle, "landing_timeouts": r.landing_timeouts, "confirm_s": CONFIRM}

@@ -1,0 +1,65 @@
+"""The rig's end of the core's telemetry socket (core/telemetry.py: one JSON datagram per message).
+
+The rig binds the Unix datagram socket that the core's `[telemetry] socket` names, as a monitor on the
+robot would, takes what has arrived without blocking, and records each message on its topic at the
+core's own time (the message's `t`), so the recording of two identical runs is identical.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import socket
+from pathlib import Path
+from typing import Any
+
+from hil.recorder import Recorder
+
+
+class TelemetrySink:
+    def __init__(self, path: Path, recorder: Recorder) -> None:
+        self.path = path
+        self.recorder = recorder
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+        self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self._sock.bind(str(path))
+        self._sock.setblocking(False)
+        self.received = 0
+        self.malformed = 0
+        self.events: list[dict[str, Any]] = []  # /core/event messages, in order
+        self.cycles = 0
+        self.last_cycle: dict[str, Any] | None = None
+
+    def poll(self) -> list[dict[str, Any]]:
+        """Every message that has arrived, recorded; events are also kept in `events`."""
+        out: list[dict[str, Any]] = []
+        while True:
+            try:
+                data = self._sock.recv(1 << 20)
+            except BlockingIOError:
+                return out
+            try:
+                msg = json.loads(data)
+                topic, t = str(msg["topic"]), float(msg["t"])
+            except (ValueError, KeyError, TypeError):
+                self.malformed += 1
+                continue
+            self.received += 1
+            self.recorder.json(topic, t, msg)
+            if topic == "/core/event":
+                self.events.append(msg)
+            elif topic == "/core/cycle":
+                self.cycles += 1
+                self.last_cycle = msg
+            out.append(msg)
+
+    def event(self, name: str) -> dict[str, Any] | None:
+        """The first event called `name`, if it has come."""
+        return next((e for e in self.events if e.get("event") == name), None)
+
+    def close(self) -> None:
+        self._sock.close()
+        with contextlib.suppress(FileNotFoundError):
+            self.path.unlink()

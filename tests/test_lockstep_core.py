@@ -1,0 +1,50 @@
+"""The lockstep rig with the production core as its own process (`lead-hil run walk`): two runs with one
+seed put bit-identical frames on the bus (bus times included), another seed does not; the core's
+telemetry is in the recording, and the core leads once the user has pressed start."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from conftest import lead_hil, project_env
+from core.protocols import canopen as co
+
+COMMANDS = {co.RPDO_BASE[0] + 1, co.RPDO_BASE[0] + 2, co.SYNC_ID}  # what the core sends each cycle
+
+
+def _run(out: Path, seed: int) -> Path:
+    done = subprocess.run(lead_hil("run", "walk", "--seed", str(seed), "--duration", "1.5", "--out", str(out)),
+                          capture_output=True, text=True, timeout=300, env=project_env())
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert "core: exit status 0" in done.stdout and "did not answer" not in done.stdout, done.stdout
+    return out / f"walk-seed{seed}.mcap"
+
+
+def _topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with path.open("rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            out.setdefault(channel.topic, []).append((message.log_time, bytes(message.data)))
+    return out
+
+
+def test_two_runs_with_one_seed_put_the_same_frames_on_the_bus(tmp_path: Path) -> None:
+    a, b, other = (_topics(_run(tmp_path / d, s)) for d, s in (("a", 0), ("b", 0), ("c", 1)))
+    can_a, can_b = a["/can/can0"], b["/can/can0"]
+    commands = [(t, f) for t, f in can_a if json.loads(f)["arbitration_id"] in COMMANDS]
+    assert len(commands) >= 3 * 70  # 1.5 s of 50 Hz cycles, 3 frames each
+    assert can_a == can_b  # every frame, its bytes and its bus time
+    assert can_a != other["/can/can0"]
+    # the core's telemetry: its events and one /core/cycle per cycle, at the core's own times
+    events = [json.loads(d)["event"] for _, d in a["/core/event"]]
+    assert events[:1] == ["device_ready"] and "cycling" in events and events[-1] == "stopped"
+    cycles = [json.loads(d) for _, d in a["/core/cycle"]]
+    assert [c["t"] for c in cycles] == [c["t"] for c in (json.loads(d) for _, d in b["/core/cycle"])]
+    assert cycles[0]["outputs"]["reason"] == "not_started"
+    assert max(c["command"]["v"] for c in cycles) > 0.02  # it leads once start has been pressed (0.5 s)
+    startup = json.loads(a["/rig/startup"][0][1])
+    assert startup["first_cycle"] == cycles[0]["t"]
