@@ -1,7 +1,8 @@
 """The rig's speed and timing: every device emulated, its stream started, the walk scenario.
 
-1. Lockstep: the real-time factor (world seconds per wall second) and each part's share of the wall
-   time (physics, depth, laser, emulators, hub, recorder, ...; hil.profile, exclusive times).
+1. Lockstep: the real-time factor (world seconds per wall second; the median of --repeat runs) and
+   each part's share of the wall time (physics, depth, laser, emulators, hub, recorder, ...;
+   hil.profile, exclusive times) in the median run, at each --depth size.
 2. Real time: the MTi's period as a host process sees it (wall time of each MTData message's arrival
    at the pty's other end, first second of measurement skipped): median, p99 of |period - 10 ms|, max.
 The machine is shared: quote the figures with its load (printed).
@@ -12,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -24,6 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from firmware_emulators.imu_model import AT_REST
+from firmware_emulators.kinect_wire import Mode
 from firmware_emulators.mti import MtiEmulator
 from hil import rigfile
 from hil.clock import RealtimeClock
@@ -31,7 +34,7 @@ from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
 from hil.rig import Rig, RunReport
 from hil.scenarios.walk import SCENARIO
-from hil.stream_hosts import start_streams
+from hil.stream_hosts import KINECT_MODE, start_streams
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,7 +53,8 @@ print(json.dumps(stamps))
 """
 
 
-def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[float]]:
+def run(realtime: bool, duration: float,
+        mode: Mode = KINECT_MODE) -> tuple[Rig, RunReport, float, list[float]]:
     spec = rigfile.load(duration=duration, realtime=realtime)
     work = Path(tempfile.mkdtemp(prefix="bench-rig-"))
     rig = Rig(spec, SCENARIO, work, work / "run.mcap")
@@ -59,7 +63,7 @@ def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[fl
         if realtime:
             host = mti_host(rig.ports()["mti"], duration + 2)
             time.sleep(1.0)  # the host has opened the pty
-        hosts = start_streams(rig.ports())
+        hosts = start_streams(rig.ports(), mode)
         t0 = time.perf_counter()
         report = rig.run()
         wall = time.perf_counter() - t0
@@ -67,6 +71,7 @@ def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[fl
         stamps = json.loads(host.communicate(timeout=duration + 30)[0]) if host is not None else []
     finally:
         rig.close()
+        shutil.rmtree(work)
     return rig, report, wall, stamps
 
 
@@ -110,18 +115,32 @@ def sleep_floor(duration: float) -> str:
             f"p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms")
 
 
+def lockstep(duration: float, repeat: int, mode: Mode) -> None:
+    runs = sorted((run(False, duration, mode) for _ in range(repeat)), key=lambda r: r[2])
+    walls = [r[2] for r in runs]
+    rig, wall = runs[len(runs) // 2][0], runs[len(runs) // 2][2]
+    print(f"lockstep, {duration:.0f} s of world time, depth {mode.width}x{mode.height}: median of {repeat} "
+          f"runs {wall:.2f} s wall, real-time factor {duration / wall:.2f} (runs: "
+          + ", ".join(f"{duration / w:.2f}" for w in walls) + ")")
+    for part, share in rig.profile.shares().items():
+        per_s = rig.profile.seconds[part] / duration * 1e3
+        print(f"  {part:18s} {share * 100:5.1f} %  ({per_s:6.1f} ms per world second)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--duration", type=float, default=10.0, help="s of world time per run")
+    ap.add_argument("--repeat", type=int, default=1, help="lockstep runs per depth size (median shown)")
+    ap.add_argument("--depth", default="320x240", help="Kinect mode(s), comma-separated: 320x240,640x480")
+    ap.add_argument("--lockstep-only", action="store_true", help="skip the real-time part")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     run(False, 1.0)  # warm-up: numba's compiled kernels loaded from the cache
-    rig, _, wall, _ = run(False, args.duration)
-    print(f"lockstep, {args.duration:.0f} s of world time, depth 320x240: {wall:.2f} s wall, "
-          f"real-time factor {args.duration / wall:.2f}")
-    for part, share in rig.profile.shares().items():
-        per_s = rig.profile.seconds[part] / args.duration * 1e3
-        print(f"  {part:18s} {share * 100:5.1f} %  ({per_s:6.1f} ms per world second)")
+    for size in args.depth.split(","):
+        width, height = (int(v) for v in size.split("x"))
+        lockstep(args.duration, args.repeat, Mode(width, height, 30))
+    if args.lockstep_only:
+        return
     _, report, _, stamps = run(True, args.duration)
     print(f"real time, {args.duration:.0f} s: the loop fell at most {report.max_lateness * 1e3:.2f} ms "
           "behind the wall clock")

@@ -1,37 +1,55 @@
 """Where a rig's wall time goes: exclusive time per part (a part's time excludes the parts nested in it,
-e.g. the recorder inside an emulator's write). perf_counter is read for the measurement only."""
+e.g. the recorder inside an emulator's write). perf_counter is read for the measurement only.
+
+`part(name)` is entered tens of thousands of times per world second, so it is a plain object with
+`__enter__`/`__exit__` (a generator-based context manager cost 5 % of the rig's wall time).
+"""
 
 from __future__ import annotations
 
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Iterator
-from contextlib import contextmanager
+from types import TracebackType
+
+
+class _Part:
+    __slots__ = ("name", "profile")
+
+    def __init__(self, profile: Profile, name: str) -> None:
+        self.profile, self.name = profile, name
+
+    def __enter__(self) -> None:
+        prof = self.profile
+        if threading.get_ident() == prof.main:
+            prof._stack.append([time.perf_counter(), 0.0])
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        prof = self.profile
+        if threading.get_ident() != prof.main:  # the hub's thread: not counted
+            return
+        start, nested = prof._stack.pop()
+        total = time.perf_counter() - start
+        prof.seconds[self.name] += total - nested
+        if prof._stack:
+            prof._stack[-1][1] += total
 
 
 class Profile:
-    """Counts the rig's own (main) thread only."""
+    """Counts the thread that made it only (the rig's)."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = defaultdict(float)
+        self.main = threading.get_ident()
         self._stack: list[list[float]] = []  # [start, time spent in nested parts]
+        self._parts: dict[str, _Part] = {}
 
-    @contextmanager
-    def part(self, name: str) -> Iterator[None]:
-        if threading.current_thread() is not threading.main_thread():  # the hub's thread: not counted
-            yield
-            return
-        frame = [time.perf_counter(), 0.0]
-        self._stack.append(frame)
-        try:
-            yield
-        finally:
-            self._stack.pop()
-            total = time.perf_counter() - frame[0]
-            self.seconds[name] += total - frame[1]
-            if self._stack:
-                self._stack[-1][1] += total
+    def part(self, name: str) -> _Part:
+        p = self._parts.get(name)
+        if p is None:
+            p = self._parts[name] = _Part(self, name)
+        return p
 
     def shares(self) -> dict[str, float]:
         whole = sum(self.seconds.values()) or 1.0

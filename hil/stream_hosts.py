@@ -14,6 +14,7 @@ from core.protocols import stargazer as sg
 from firmware_emulators.kinect_wire import Mode, encode_mode
 
 LASER_MD = b"MD0000108001000\n"  # steps 0..1080, no grouping, every scan, until QT
+KINECT_MODE = Mode(320, 240, 30)
 
 
 def write_to_pty(path: str, data: bytes) -> None:
@@ -64,8 +65,8 @@ def _unix(path: str) -> socket.socket:
     return sock
 
 
-def start_streams(where: dict[str, str]) -> StreamHosts:
-    """Start the laser's and the StarGazer's streams and the Kinect's 320x240 at 30 fps (`where`: device
+def start_streams(where: dict[str, str], kinect: Mode = KINECT_MODE) -> StreamHosts:
+    """Start the laser's and the StarGazer's streams and the Kinect's in `kinect`'s mode (`where`: device
     name -> the rig's port for it, as `Rig.ports()` gives)."""
     hosts = StreamHosts()
     if "laser" in where:
@@ -77,5 +78,5 @@ def start_streams(where: dict[str, str]) -> StreamHosts:
     if "stargazer" in where:
         write_to_pty(where["stargazer"], sg.command("CalcStart"))
     if "kinect" in where:
-        hosts.sockets.append(SocketHost(_unix(where["kinect"]), encode_mode(Mode(320, 240, 30))))
+        hosts.sockets.append(SocketHost(_unix(where["kinect"]), encode_mode(kinect)))
     return hosts
