@@ -13,7 +13,7 @@ import numpy as np
 from timing import median_ms
 
 from core.drivers.kinect import KinectConfig, KinectDriver
-from firmware_emulators.kinect import DepthTruth, KinectEmulator, sense
+from firmware_emulators.kinect import DepthTruth, KinectEmulator, noise_draws, sense
 from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
@@ -45,7 +45,11 @@ def main() -> None:
     rng = np.random.default_rng(0)
     for w, h in ((320, 240), (640, 480)):
         depth = ramp(0.0, Mode(w, h, 30)).depth
-        print(f"sense() {w}x{h}: {median_ms(lambda d=depth: sense(d, rng)):.2f} ms per frame (median)")
+        whole = median_ms(lambda d=depth: sense(d, rng))
+        noise = median_ms(lambda s=depth.shape: noise_draws(s, rng))
+        numpy_normal = median_ms(lambda s=depth.shape: rng.standard_normal(s, dtype=np.float32))
+        print(f"sense() {w}x{h}: {whole:.2f} ms per frame (median), of which the noise draw {noise:.2f} ms "
+              f"(numpy's standard_normal: {numpy_normal:.2f} ms, {numpy_normal / noise:.1f}x)")
     for w, h in ((320, 240), (640, 480)):
         print(stream(w, h))
 

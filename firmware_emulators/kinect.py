@@ -11,9 +11,12 @@ in the band at the image's right edge.
 
 from __future__ import annotations
 
+import functools
 import math
+import statistics
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -53,28 +56,76 @@ def focal_px(width: int) -> float:
     return (width / 2.0) / math.tan(HFOV / 2.0)
 
 
+@functools.cache
+def _normal_quantiles() -> NDArray[np.float32]:
+    """N(0, 1) at the midpoints of 2^16 equal-probability bins: a 16-bit uniform draw through this table
+    is a standard normal draw (tails cut at 4.3 sigma, i.e. 0.3 px of disparity: never reached by the
+    1/8 px steps in practice) for a tenth of the cost of numpy's generator."""
+    nd = statistics.NormalDist()
+    return np.array([nd.inv_cdf((i + 0.5) / 65536) for i in range(65536)], dtype=np.float32)
+
+
+def noise_draws(shape: tuple[int, int], rng: np.random.Generator) -> NDArray[np.uint16]:
+    """One frame's disparity noise as 16-bit uniform draws, one per pixel (`disparity_noise` maps them)."""
+    return rng.integers(0, 65536, size=shape, dtype=np.uint16)
+
+
+def disparity_noise(draws: NDArray[np.uint16]) -> NDArray[np.float32]:
+    """Standard normal values of the draws (the kernel looks up only the pixels it reports)."""
+    return _normal_quantiles()[draws]
+
+
 def sense(depth: NDArray[np.float64], rng: np.random.Generator) -> NDArray[np.uint16]:
     """What the Kinect reports for a true depth image at its native resolution: millimetres, 0 = none."""
-    z = depth.astype(np.float32)
-    z[~np.isfinite(z) | (z <= 0.0)] = 1e3  # no return: as if very far
-    valid = (z >= MIN_RANGE) & (z <= MAX_RANGE)
-    # Depth edges: the farther pixel of any 4-neighbour pair that jumps by more than EDGE_JUMP.
-    for axis in (0, 1):
-        a = np.moveaxis(z, axis, 0)
-        v = np.moveaxis(valid, axis, 0)
-        jump = np.abs(a[1:] - a[:-1]) > np.float32(EDGE_JUMP) * np.minimum(a[1:], a[:-1])
-        farther = a[1:] > a[:-1]
-        v[1:] &= ~(jump & farther)
-        v[:-1] &= ~(jump & ~farther)
-    valid[:, z.shape[1] - round(RIGHT_BAND * z.shape[1]):] = False
-    z[~valid] = 1e3
+    return sense_with(depth, noise_draws(depth.shape, rng))
+
+
+def sense_with(depth: NDArray[np.float64], draws: NDArray[np.uint16]) -> NDArray[np.uint16]:
+    """`sense` with the frame's noise draws given."""
+    if draws.shape != depth.shape:
+        raise ValueError(f"noise is {draws.shape}, depth {depth.shape}")
+    out = np.empty(depth.shape, dtype=np.uint16)
+    band = depth.shape[1] - round(RIGHT_BAND * depth.shape[1])
     fb = np.float32(focal_px(NATIVE[0]) * BASELINE)
-    noise = rng.standard_normal(z.shape, dtype=np.float32)
-    disparity = fb / z + np.float32(DISPARITY_SIGMA) * noise
-    steps = np.maximum(np.rint(disparity * np.float32(1.0 / DISPARITY_STEP)), np.float32(1.0))
-    mm = np.rint((fb * np.float32(1000.0 / DISPARITY_STEP)) / steps)
-    valid &= mm < MAX_VALUE_MM
-    return np.where(valid, mm, np.float32(0.0)).astype(np.uint16)
+    _sense(np.ascontiguousarray(depth), np.ascontiguousarray(draws, dtype=np.uint16), _normal_quantiles(),
+           band, fb, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _sense(depth: NDArray[np.float64], draws: NDArray[np.uint16], normal: NDArray[np.float32], band: int,
+           fb: np.float32, out: NDArray[np.uint16]) -> None:
+    """The sensing model pixel by pixel (float32 throughout; one pass instead of numpy's dozen)."""
+    h, w = depth.shape
+    far = np.float32(1e3)  # no return: as if very far
+    z = np.empty((h, w), dtype=np.float32)
+    for i in range(h):
+        for j in range(w):
+            d = np.float32(depth[i, j])
+            z[i, j] = d if np.isfinite(d) and d > 0 else far
+    jump, sigma = np.float32(EDGE_JUMP), np.float32(DISPARITY_SIGMA)
+    per_step, mm_num = np.float32(1.0 / DISPARITY_STEP), fb * np.float32(1000.0 / DISPARITY_STEP)
+    one, zero = np.float32(1.0), np.uint16(0)
+    for i in range(h):
+        for j in range(w):
+            a = z[i, j]
+            ok = MIN_RANGE <= a <= MAX_RANGE and j < band
+            # Depth edges: the farther pixel of any 4-neighbour pair that jumps by more than EDGE_JUMP.
+            if ok and i > 0 and a > z[i - 1, j] and a - z[i - 1, j] > jump * z[i - 1, j]:
+                ok = False
+            if ok and i + 1 < h and a > z[i + 1, j] and a - z[i + 1, j] > jump * z[i + 1, j]:
+                ok = False
+            if ok and j > 0 and a > z[i, j - 1] and a - z[i, j - 1] > jump * z[i, j - 1]:
+                ok = False
+            if ok and j + 1 < w and a > z[i, j + 1] and a - z[i, j + 1] > jump * z[i, j + 1]:
+                ok = False
+            if not ok:
+                out[i, j] = zero
+                continue
+            disparity = fb / a + sigma * normal[draws[i, j]]
+            steps = max(np.rint(disparity * per_step), one)
+            mm = np.rint(mm_num / steps)
+            out[i, j] = np.uint16(mm) if mm < MAX_VALUE_MM else zero
 
 
 class KinectEmulator:

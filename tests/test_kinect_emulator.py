@@ -4,17 +4,26 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from firmware_emulators.kinect import (
+    BASELINE,
+    DISPARITY_SIGMA,
+    DISPARITY_STEP,
+    EDGE_JUMP,
+    MAX_RANGE,
     MAX_VALUE_MM,
     MIN_RANGE,
+    RIGHT_BAND,
     DepthTruth,
     KinectEmulator,
+    disparity_noise,
     focal_px,
+    noise_draws,
     sense,
+    sense_with,
 )
 from firmware_emulators.kinect_wire import Mode, ModeDecoder, decode_frame, encode_frame, encode_mode
 
@@ -60,6 +69,7 @@ def test_oversized_frames_are_refused() -> None:
         encode_frame(1, 0, np.zeros((481, 640), dtype=np.uint16))
 
 
+@settings(deadline=None)  # the first example loads (or compiles) the model's kernel
 @given(arrays(np.float64, (12, 16), elements=st.floats(0.0, 12.0) | st.just(np.inf)), st.integers(0, 9))
 def test_sensed_depth_is_a_valid_depth_1_mm_image(depth: np.ndarray, seed: int) -> None:
     mm = sense(depth, np.random.default_rng(seed))
@@ -67,6 +77,45 @@ def test_sensed_depth_is_a_valid_depth_1_mm_image(depth: np.ndarray, seed: int) 
     assert (mm < MAX_VALUE_MM).all()  # 16zT corrupts values at or above MAX_VALUE
     near = (depth < MIN_RANGE) | ~np.isfinite(depth)
     assert (mm[near] == 0).all()
+
+
+def reference_sense(depth: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """The sensing model written independently in whole-array numpy (the emulator's compiled kernel
+    goes pixel by pixel)."""
+    z = depth.astype(np.float32)
+    z[~np.isfinite(z) | (z <= 0.0)] = 1e3
+    valid = (z >= MIN_RANGE) & (z <= MAX_RANGE)
+    for axis in (0, 1):
+        a, v = np.moveaxis(z, axis, 0), np.moveaxis(valid, axis, 0)
+        jump = np.abs(a[1:] - a[:-1]) > np.float32(EDGE_JUMP) * np.minimum(a[1:], a[:-1])
+        farther = a[1:] > a[:-1]
+        v[1:] &= ~(jump & farther)
+        v[:-1] &= ~(jump & ~farther)
+    valid[:, z.shape[1] - round(RIGHT_BAND * z.shape[1]):] = False
+    z[~valid] = 1e3
+    fb = np.float32(focal_px(640) * BASELINE)
+    disparity = fb / z + np.float32(DISPARITY_SIGMA) * noise
+    steps = np.maximum(np.rint(disparity * np.float32(1.0 / DISPARITY_STEP)), np.float32(1.0))
+    mm = np.rint((fb * np.float32(1000.0 / DISPARITY_STEP)) / steps)
+    valid &= mm < MAX_VALUE_MM
+    return np.where(valid, mm, np.float32(0.0)).astype(np.uint16)
+
+
+@settings(deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 12), st.integers(1, 16)),
+              elements=st.floats(-1.0, 12.0) | st.sampled_from([0.0, np.inf, np.nan, 0.5, 8.0])),
+       st.integers(0, 9))
+def test_the_compiled_model_is_the_whole_array_model(depth: np.ndarray, seed: int) -> None:
+    draws = noise_draws(depth.shape, np.random.default_rng(seed))
+    assert np.array_equal(sense_with(depth, draws), reference_sense(depth, disparity_noise(draws)))
+
+
+def test_the_disparity_noise_is_standard_normal() -> None:
+    noise = disparity_noise(noise_draws((480, 640), np.random.default_rng(1))).astype(float).ravel()
+    assert abs(noise.mean()) < 0.01 and abs(noise.std() - 1.0) < 0.01
+    # quantiles against N(0, 1)'s: 2.5 %, 16 %, 50 %, 84 %, 97.5 %, 99.9 %
+    got = np.quantile(noise, [0.025, 0.16, 0.5, 0.84, 0.975, 0.999])
+    assert np.allclose(got, [-1.960, -0.994, 0.0, 0.994, 1.960, 3.090], atol=0.02)
 
 
 @pytest.mark.parametrize("z", [0.6, 1.0, 2.0, 4.0])
