@@ -11,6 +11,7 @@ import contextlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 from core.protocols import canopen as co
 from firmware_emulators.can_device import CanFrame
@@ -28,6 +29,11 @@ STOPPED_BELOW = 0.5  # motor rad/s under which a stop ramp counts as finished
 # Decision (CiA 402 leaves it to the maker): a fault reaction that has not stopped the motor in this
 # long (a load overpowering it) ends by switching the power stage off.
 FAULT_REACTION_TIMEOUT = 1.0
+# The objects the velocity loop reads and publishes every tick
+HEARTBEAT, MODE, MODE_DISPLAY = (0x1017, 0), (0x6060, 0), (0x6061, 0)
+STATUSWORD, POSITION_ACTUAL, VELOCITY_ACTUAL = (0x6041, 0), (0x6064, 0), (0x606C, 0)
+MAX_TORQUE, MAX_CURRENT, TORQUE_ACTUAL, CURRENT_ACTUAL = (0x6072, 0), (0x6073, 0), (0x6077, 0), (0x6078, 0)
+MAX_SPEED, TARGET_VELOCITY = (0x6080, 0), (0x60FF, 0)
 
 
 @dataclass(frozen=True)
@@ -48,6 +54,9 @@ class Cia402Drive:
         self.params = params or MotorParams()
         self.motor = MotorModel(self.params)
         self.store = ObjectStore(node_id, eds)
+        # The velocity loop runs 1000 times per drive and simulated second: it reads and writes its
+        # (integer) objects in the store's dict directly, not through the checked accessors.
+        self._ints = cast(dict[tuple[int, int], int], self.store.values)
         self.nmt = NmtSlave(boot_delay)
         self.sdo = SdoServer(self.store)
         self.rpdos = [Pdo(self.store, 0x1400 + n, 0x1600 + n) for n in range(4)]
@@ -197,12 +206,13 @@ class Cia402Drive:
         return min(target, d + step) if target > d else max(target, d - step)
 
     def _tick(self) -> None:
-        st, p, m = self.store, self.params, self.motor
+        st, p, m = self._ints, self.params, self.motor
         cpr = p.counts_per_rad
-        max_speed = st[(0x6080, 0)] * 2 * math.pi / 60
-        target = max(-max_speed, min(max_speed, st[(0x60FF, 0)] / cpr))
-        mode = st[(0x6060, 0)]
-        s = self.power.state
+        max_speed = st[MAX_SPEED] * 2 * math.pi / 60
+        target = max(-max_speed, min(max_speed, st[TARGET_VELOCITY] / cpr))
+        mode = st[MODE]
+        power = self.power
+        s = power.state
         if s is State.OPERATION_ENABLED:
             if mode == CSV:
                 demand = target
@@ -211,26 +221,27 @@ class Cia402Drive:
                 demand = self._ramp(target, accel / cpr)
             else:
                 demand = m.demand
-        elif s in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
+        elif s is State.QUICK_STOP_ACTIVE or s is State.FAULT_REACTION_ACTIVE:
             option = st[(0x605A, 0)] if s is State.QUICK_STOP_ACTIVE else st[(0x605E, 0)]
-            ramp = {1: 0x6084, 5: 0x6084, 2: 0x6085, 6: 0x6085}.get(option)  # others: at the torque limit
-            decel = None if ramp is None else st[(ramp, 0)]
+            ramp = {1: 0x6084, 5: 0x6084, 2: 0x6085, 6: 0x6085}.get(option)
+            decel = None if ramp is None else st[(ramp, 0)]  # others: at the torque limit
             if s is State.FAULT_REACTION_ACTIVE and option == 0:
-                self.power.update(stopped=True)  # disable drive function: no ramp
+                power.update(stopped=True)  # disable drive function: no ramp
             demand = 0.0 if decel is None else self._ramp(0.0, decel / cpr)
         else:
             demand = 0.0
-        limit = min(st[(0x6072, 0)], st[(0x6073, 0)]) / 1000.0 * p.rated_torque
-        m.step(self.power.power_on, demand, min(limit, p.peak_torque))
-        if self.power.state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
+        limit = min(st[MAX_TORQUE], st[MAX_CURRENT]) / 1000.0 * p.rated_torque
+        m.step(power.power_on, demand, min(limit, p.peak_torque))
+        now = power.state
+        if now is State.QUICK_STOP_ACTIVE or now is State.FAULT_REACTION_ACTIVE:
             self._reacting_for = self._reacting_for + TICK if s is State.FAULT_REACTION_ACTIVE else 0.0
-            self.power.update(stopped=(demand == 0.0 and abs(m.omega) < STOPPED_BELOW)
-                              or self._reacting_for > FAULT_REACTION_TIMEOUT)
+            power.update(stopped=(demand == 0.0 and abs(m.omega) < STOPPED_BELOW)
+                         or self._reacting_for > FAULT_REACTION_TIMEOUT)
         self._check_faults(target)
         self._publish()
 
     def _check_faults(self, target: float) -> None:
-        st, m = self.store, self.motor
+        st, m = self._ints, self.motor
         if self.power.state is not State.OPERATION_ENABLED:
             self._following_for = self._limited_for = 0.0
             return
@@ -244,19 +255,18 @@ class Cia402Drive:
 
     def _publish(self) -> None:
         """The live objects, as the master reads them by SDO or PDO."""
-        st, m, p = self.store, self.motor, self.params
+        st, m, p = self._ints, self.motor, self.params
         s = self.power.state
         sw = self.power.statusword() | 0x0200  # remote: controlled over the bus
         velocity = round(m.omega * p.counts_per_rad)
-        target = st[(0x60FF, 0)]
-        mode = st[(0x6060, 0)]
+        mode = st[MODE]
         if s is State.OPERATION_ENABLED:
-            window = st[(0x2001, 0)]
-            if mode == PV and abs(velocity - target) <= window:
-                sw |= 0x0400  # target reached
-            if mode == PV and abs(m.omega) < STOPPED_BELOW:
-                sw |= 0x1000  # speed = 0
-            if mode == CSV:
+            if mode == PV:
+                if abs(velocity - st[TARGET_VELOCITY]) <= st[(0x2001, 0)]:
+                    sw |= 0x0400  # target reached
+                if abs(m.omega) < STOPPED_BELOW:
+                    sw |= 0x1000  # speed = 0
+            elif mode == CSV:
                 sw |= 0x1000  # drive follows the command value
                 if self._following_for > 0:
                     sw |= 0x2000  # following error
@@ -264,26 +274,34 @@ class Cia402Drive:
             sw |= 0x0400
         if m.limited:
             sw |= 0x0800  # internal limit active
-        st[(0x6041, 0)] = sw
-        st[(0x6061, 0)] = mode
-        st[(0x606C, 0)] = max(-2**31, min(2**31 - 1, velocity))
-        st[(0x6064, 0)] = (round(m.angle * p.counts_per_rad) + 2**31) % 2**32 - 2**31
-        st[(0x6077, 0)] = max(-32768, min(32767, round(m.torque / p.rated_torque * 1000)))
-        st[(0x6078, 0)] = max(-32768, min(32767, round(m.current / p.rated_current * 1000)))
+        st[STATUSWORD] = sw
+        st[MODE_DISPLAY] = mode
+        st[VELOCITY_ACTUAL] = max(-2**31, min(2**31 - 1, velocity))
+        st[POSITION_ACTUAL] = (round(m.angle * p.counts_per_rad) + 2**31) % 2**32 - 2**31
+        st[TORQUE_ACTUAL] = max(-32768, min(32767, round(m.torque / p.rated_torque * 1000)))
+        st[CURRENT_ACTUAL] = max(-32768, min(32767, round(m.current / p.rated_current * 1000)))
 
     def _advance(self, to: float) -> None:
+        # Between two received frames nothing writes the communication objects, so the heartbeat period
+        # and the event-driven TPDOs are read once per call, not once per tick.
+        heartbeat_ms = self._ints[HEARTBEAT]
+        event_tpdos = [pdo for pdo in self.tpdos if pdo.event_driven and pdo.valid]
+        nmt = self.nmt
         while self._tick_t + TICK <= to + 1e-12:
             self._tick_t += TICK
             t = self._tick_t
             self._tick()
-            for state in self.nmt.poll(t, self.store[(0x1017, 0)]):
-                self._send(t, co.heartbeat(self.node_id, state))
-            poll = self.sdo.poll(t)
-            if poll is not None:
-                self._send(t, (co.SDO_TX_BASE + self.node_id, poll))
-            if self.nmt.state is co.NmtState.OPERATIONAL:
-                for pdo in self.tpdos:
-                    if pdo.valid and pdo.on_tick(t):
+            due = nmt.next_event()
+            if due is not None and t >= due:
+                for state in nmt.poll(t, heartbeat_ms):
+                    self._send(t, co.heartbeat(self.node_id, state))
+            if self.sdo.busy:
+                poll = self.sdo.poll(t)
+                if poll is not None:
+                    self._send(t, (co.SDO_TX_BASE + self.node_id, poll))
+            if nmt.state is co.NmtState.OPERATIONAL:
+                for pdo in event_tpdos:
+                    if pdo.on_tick(t):
                         data = pdo.pack()
                         pdo.sent(t, data)
                         self._send(t, (pdo.cob_id, data))

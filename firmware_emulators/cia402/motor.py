@@ -7,6 +7,7 @@ torque the motor delivers at the wheel. Decision: a lossless gearbox (no efficie
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -28,7 +29,7 @@ class MotorParams:
     viscous: float = 2e-4  # N m s/rad at the motor
     bandwidth_hz: float = 40.0  # velocity loop
 
-    @property
+    @functools.cached_property  # read several times per velocity-loop tick
     def counts_per_rad(self) -> float:
         return self.encoder_counts / (2.0 * math.pi)
 

@@ -7,6 +7,8 @@ Types 252/253 (RTR-only) are not offered.
 
 from __future__ import annotations
 
+from typing import cast
+
 from core.protocols.canopen import SdoAbort
 from firmware_emulators.cia402.od import AccessError, ObjectStore, Value
 
@@ -22,6 +24,10 @@ class Pdo:
         self.last_sent: bytes | None = None
         self.last_sent_t = -1e9
         self.sync_count = 0
+        # read every velocity-loop tick: straight from the store's dict (these objects are integers)
+        self._ints = cast(dict[tuple[int, int], int], store.values)
+        self._cob_key, self._type_key = (comm, 1), (comm, 2)
+        self._inhibit_key, self._timer_key = (comm, 3), (comm, 5)
         store.validators[(comm, 1)] = self._check_cob_id
         store.validators[(mapping, 0)] = self._check_count
         for sub in range(1, 9):
@@ -29,15 +35,20 @@ class Pdo:
 
     @property
     def valid(self) -> bool:
-        return not self.store[(self.comm, 1)] & INVALID
+        return not self._ints[self._cob_key] & INVALID
+
+    @property
+    def event_driven(self) -> bool:
+        """Transmission type 254/255: sent on change or by its event timer (`on_tick`), not at SYNC."""
+        return self.trans_type >= 254
 
     @property
     def cob_id(self) -> int:
-        return self.store[(self.comm, 1)] & 0x7FF
+        return self._ints[self._cob_key] & 0x7FF
 
     @property
     def trans_type(self) -> int:
-        return self.store[(self.comm, 2)]
+        return self._ints[self._type_key]
 
     def entries(self) -> list[tuple[int, int, int]]:
         """(index, subindex, bits) of each mapped object."""
@@ -111,10 +122,11 @@ class Pdo:
 
     def on_tick(self, t: float) -> bool:
         """Whether an event-driven TPDO goes out now (change past the inhibit time, or its event timer)."""
-        if self.trans_type < 254:
+        ints = self._ints
+        if ints[self._type_key] < 254:
             return False
-        inhibit = self.store[(self.comm, 3)] * 100e-6
-        timer = self.store[(self.comm, 5)] / 1000.0
+        inhibit = ints[self._inhibit_key] * 100e-6
+        timer = ints[self._timer_key] / 1000.0
         if t - self.last_sent_t < inhibit:
             return False
         return self.pack() != self.last_sent or (timer > 0 and t - self.last_sent_t >= timer)

@@ -35,6 +35,11 @@ class SdoServer:
         self.aborts_sent += 1
         return co.sdo_abort(index, subindex, code)
 
+    @property
+    def busy(self) -> bool:
+        """A segmented transfer is under way (`poll` may time it out)."""
+        return self._t is not None
+
     def poll(self, t: float) -> bytes | None:
         """A stalled segmented transfer is aborted with 'SDO protocol timed out'."""
         if self._t is not None and t - self._t.last_t > TRANSFER_TIMEOUT:
