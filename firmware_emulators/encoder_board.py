@@ -13,6 +13,7 @@ from firmware_emulators.serial_device import Emission
 
 FIRMWARE = (1, 0, 0)
 STALE_AGE = 0.025  # s without a complete period before the channel is reported invalid
+JITTER_BLOCK = 512  # synchroniser-jitter draws per call of the generator
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,8 @@ class EncoderBoard:
         self._epoch = power_on  # harness time of frame 0 at the current rate
         self._seq = 0
         self._line_free = power_on
+        self._jitter: list[int] = []
+        self._drawn = 0
 
     def set_truth(self, truth: EncoderBoardTruth) -> None:
         if len(truth.angles) != eb.CHANNELS:
@@ -88,7 +91,10 @@ class EncoderBoard:
     def _ticks(self, seconds: float) -> int:
         """A pulse width as the capture timer counts it: board clock, 0.1 us ticks, +-1 tick of
         synchroniser jitter on each edge pair."""
-        ticks = round(seconds * self.clock_scale * eb.TIMER_HZ) + int(self.rng.integers(-1, 2))
+        if self._drawn == len(self._jitter):  # drawn in blocks: one call of the generator per block
+            self._jitter, self._drawn = self.rng.integers(-1, 2, JITTER_BLOCK).tolist(), 0
+        ticks = round(seconds * self.clock_scale * eb.TIMER_HZ) + self._jitter[self._drawn]
+        self._drawn += 1
         return max(0, min(0xFFFF, ticks))
 
     def _sample(self, t: float) -> bytes:

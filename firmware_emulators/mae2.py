@@ -9,7 +9,7 @@ k the oscillator factor (0.9..1.1 over temperature); transition noise 0.03 deg R
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,6 +17,7 @@ RESOLUTION = 4096
 US = 1e-6
 TRANSITION_NOISE = math.radians(0.03)
 ACCURACY = math.radians(0.5)
+NOISE_BLOCK = 256  # transition-noise draws per call of the generator
 
 
 def pwm_times(p: int, k: float) -> tuple[float, float]:
@@ -28,16 +29,18 @@ def pwm_times(p: int, k: float) -> tuple[float, float]:
     return (p + 1) * US / k, (4097 - p) * US / k
 
 
-@dataclass(frozen=True)
-class Period:
+class Period(NamedTuple):
+    """One PWM period (a tuple: the board makes eight of them every 4 ms)."""
+
     rise: float  # s, harness time of the rising edge
     t_on: float  # s
     t_off: float  # s
     position: int
+    end: float  # s, rise + t_on + t_off: the next rising edge
 
-    @property
-    def end(self) -> float:
-        return self.rise + self.t_on + self.t_off
+
+def period(rise: float, t_on: float, t_off: float, position: int) -> Period:
+    return Period(rise, t_on, t_off, position, rise + t_on + t_off)
 
 
 class Mae2:
@@ -50,26 +53,32 @@ class Mae2:
                           rng.uniform(0, 0.4) * ACCURACY, rng.uniform(0, 2 * math.pi))
         self._next_rise = phase
         self._current: Period | None = None
+        self._noise: list[float] = []  # transition noise, drawn from the rng in blocks
+        self._drawn = 0
         self.powered = True  # False: the wire is cut, no edges reach the board
 
     def position(self, angle: float) -> int:
         a1, p1, a2, p2 = self.harmonics
         sensed = angle + a1 * math.sin(angle + p1) + a2 * math.sin(2 * angle + p2)
-        sensed += self.rng.normal(0.0, TRANSITION_NOISE)
+        if self._drawn == len(self._noise):
+            self._noise, self._drawn = self.rng.normal(0.0, TRANSITION_NOISE, NOISE_BLOCK).tolist(), 0
+        sensed += self._noise[self._drawn]
+        self._drawn += 1
         return math.floor(sensed % (2 * math.pi) / (2 * math.pi) * RESOLUTION) % RESOLUTION
 
     def advance(self, t: float, angle: float) -> list[Period]:
         """The periods that completed by time t; one that begins by t samples `angle` at its start."""
         done: list[Period] = []
         while True:
-            if self._current is None:
+            current = self._current
+            if current is None:
                 if self._next_rise > t:
                     return done
                 p = self.position(angle)
-                self._current = Period(self._next_rise, *pwm_times(p, self.k), p)
-            if self._current.end > t:
+                current = self._current = period(self._next_rise, *pwm_times(p, self.k), p)
+            if current.end > t:
                 return done
             if self.powered:
-                done.append(self._current)
-            self._next_rise = self._current.end
+                done.append(current)
+            self._next_rise = current.end
             self._current = None

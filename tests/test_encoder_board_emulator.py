@@ -88,7 +88,8 @@ def test_each_encoder_has_its_own_oscillator_and_phase() -> None:
     s = samples[-1]
     periods = [(a + b) for a, b in zip(*_pulses(board, 0.2), strict=True)]
     for k, period in zip(ks, periods, strict=True):
-        assert period == pytest.approx(4098e-6 * eb.TIMER_HZ / k, abs=2)
+        # t_on and t_off are each rounded to a tick (+-0.5) and jittered by +-1 tick: +-3 in all
+        assert period == pytest.approx(4098e-6 * eb.TIMER_HZ / k, abs=3)
     assert all(s.ok)
 
 
