@@ -457,11 +457,14 @@ def _pixel_ray(r: F64, x: float, y: float) -> tuple[float, float, float]:
             r[2, 0] * x + r[2, 1] * y + r[2, 2])
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+# numpy's error model: division by zero gives inf (no check and branch per division, which would keep
+# the pixel loop scalar); a ray parallel to a slab is handled by the select on |d| < 1e-15
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _box_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int, u1: int,
                 v0: int, v1: int, out: F64) -> None:
     """_hit's slab test for one box over a pixel window, with what does not depend on the pixel taken
-    out of the loop (the room and the user's boxes are most of a frame's tests: 2.7x faster)."""
+    out of the loop (the room and the user's boxes are most of a frame's tests), and the pixel loop
+    written without branches (selects, min/max) over a row slice, so that it compiles to SIMD code."""
     a = np.empty(3)  # box axis i . pixel direction = a_i x + b_i y + c_i
     b = np.empty(3)
     c = np.empty(3)
@@ -472,32 +475,33 @@ def _box_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F
         b[i] = r[0, 1] * ax + r[1, 1] * ay + r[2, 1] * az
         c[i] = r[0, 2] * ax + r[1, 2] * ay + r[2, 2] * az
         oo[i] = (t[0] - p[0]) * ax + (t[1] - p[1]) * ay + (t[2] - p[2]) * az
+    # per axis: the slab's planes as distances along the axis from the camera, and whether the camera
+    # is outside the slab (a ray parallel to it then misses)
+    n0, n1, n2 = -p[3] - oo[0], -p[4] - oo[1], -p[5] - oo[2]
+    f0, f1, f2 = p[3] - oo[0], p[4] - oo[1], p[5] - oo[2]
+    out0, out1, out2 = n0 > 0.0 or f0 < 0.0, n1 > 0.0 or f1 < 0.0, n2 > 0.0 or f2 < 0.0
+    a0, a1, a2 = a[0], a[1], a[2]
+    inf = math.inf
     for v in range(v0, v1):
         y = (v - cy) / fy
-        for u in range(u0, u1):
-            x = (u - cx) / fx
-            lo = -math.inf
-            hi = math.inf
-            miss = False
-            for i in range(3):
-                dl = a[i] * x + b[i] * y + c[i]
-                h = p[3 + i]
-                if abs(dl) < 1e-15:
-                    if oo[i] < -h or oo[i] > h:
-                        miss = True
-                        break
-                else:
-                    t1 = (-h - oo[i]) / dl
-                    t2 = (h - oo[i]) / dl
-                    if t1 > t2:
-                        t1, t2 = t2, t1
-                    lo = max(lo, t1)
-                    hi = min(hi, t2)
-            if miss or lo > hi + 1e-12 * (1.0 + abs(hi)):
-                continue
-            hit = lo if lo > _EPS else (hi if hi > _EPS else math.inf)
-            if hit < out[v, u]:
-                out[v, u] = hit
+        c0, c1, c2 = b[0] * y + c[0], b[1] * y + c[1], b[2] * y + c[2]
+        # a slice indexed from 0: the index is known non-negative (no wraparound select), which the
+        # loop vectorizer needs
+        row = out[v, u0:u1]
+        for i in range(u1 - u0):
+            x = (u0 + i - cx) / fx
+            d0, d1, d2 = a0 * x + c0, a1 * x + c1, a2 * x + c2
+            s0, s1, s2 = abs(d0) < 1e-15, abs(d1) < 1e-15, abs(d2) < 1e-15
+            t10, t20 = n0 / d0, f0 / d0
+            t11, t21 = n1 / d1, f1 / d1
+            t12, t22 = n2 / d2, f2 / d2
+            lo = max(-inf if s0 else min(t10, t20), -inf if s1 else min(t11, t21),
+                     -inf if s2 else min(t12, t22))
+            hi = min(inf if s0 else max(t10, t20), inf if s1 else max(t11, t21),
+                     inf if s2 else max(t12, t22))
+            miss = (s0 and out0) or (s1 and out1) or (s2 and out2) or lo > hi + 1e-12 * (1.0 + abs(hi))
+            hit = inf if miss else (lo if lo > _EPS else (hi if hi > _EPS else inf))
+            row[i] = min(row[i], hit)
 
 
 @numba.njit(cache=True, fastmath=_FAST)
