@@ -438,6 +438,9 @@ def _depth(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, kinds: ND
         if kind == BOX:
             _box_pixels(r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
             continue
+        if kind == SPHERE:
+            _sphere_pixels(r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
+            continue
         if CAPSULE <= kind <= CYLINDER:
             _segment_pixels(kind, r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
             continue
@@ -502,6 +505,29 @@ def _box_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F
             miss = (s0 and out0) or (s1 and out1) or (s2 and out2) or lo > hi + 1e-12 * (1.0 + abs(hi))
             hit = inf if miss else (lo if lo > _EPS else (hi if hi > _EPS else inf))
             row[i] = min(row[i], hit)
+
+
+# numpy's error model and a row slice: the loop compiles to SIMD code, as _box_pixels'
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _sphere_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int, u1: int,
+                   v0: int, v1: int, out: F64) -> None:
+    """_sphere over a pixel window without branches (the user's head and joints: a per-pixel call
+    to _hit cost about 40 ns a pixel)."""
+    ocx, ocy, ocz = t[0] - p[0], t[1] - p[1], t[2] - p[2]
+    c = ocx * ocx + ocy * ocy + ocz * ocz - p[3] * p[3]
+    inf = math.inf
+    for v in range(v0, v1):
+        y = (v - cy) / fy
+        row = out[v, u0:u1]
+        for i in range(u1 - u0):
+            dx, dy, dz = _pixel_ray(r, (u0 + i - cx) / fx, y)
+            a = dx * dx + dy * dy + dz * dz
+            b = ocx * dx + ocy * dy + ocz * dz
+            h = b * b - a * c
+            sq = math.sqrt(max(h, 0.0))
+            near, far = (-b - sq) / a, (-b + sq) / a
+            hit = near if near > _EPS else (far if far > _EPS else inf)
+            row[i] = min(row[i], inf if h < 0.0 or a == 0.0 else hit)
 
 
 @numba.njit(cache=True, fastmath=_FAST)

@@ -97,3 +97,27 @@ def test_the_scan_plane_culling_keeps_what_a_tilted_scanner_sees() -> None:
             drive(w, 0.8, 0.1, 0.25)
             origin, dirs = w.laser_rays()
             assert np.array_equal(w.laser().ranges, w.scene().cast(origin, dirs, sensors.LASER_RANGE))
+
+
+def test_the_depth_truth_is_the_per_pixel_casters_at_both_kinect_sizes() -> None:
+    """The depth renderer's kernels (SIMD loops per primitive kind) against the plain per-ray caster on
+    the lab with the user in view: the same pixels hit, the float32 truth within one unit in the last
+    place, and the millimetres the Kinect sends (before its noise) identical."""
+    with world() as w:
+        drive(w, 0.4, 0.1, 0.5)
+        centre, rot = w.camera()
+        kinds = set(w.scene()._kinds.tolist())
+        assert kinds >= {1, 2, 3, 4}  # spheres, capsules, cylinders, boxes: every pixel kernel runs
+        for width, height in ((320, 240), (640, 480)):
+            k = Intrinsics.kinect_v1(width, height)
+            depth = w.depth(width, height).depth
+            u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
+            rays = np.column_stack([((u - k.cx) / k.fx).ravel(), ((v - k.cy) / k.fy).ravel(),
+                                    np.ones(u.size)])
+            ref = w.scene().cast(centre, rays @ rot.T, sensors.KINECT_RANGE).reshape(depth.shape)
+            ref32 = ref.astype(np.float32)
+            hit = np.isfinite(ref32)
+            assert np.array_equal(np.isfinite(depth), hit)
+            assert hit.mean() > 0.5
+            np.testing.assert_array_max_ulp(depth[hit], ref32[hit], maxulp=1)
+            assert np.array_equal(np.round(depth[hit] * 1000.0), np.round(ref32[hit] * 1000.0))
