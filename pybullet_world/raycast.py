@@ -530,33 +530,47 @@ def _sphere_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p
             row[i] = min(row[i], inf if h < 0.0 or a == 0.0 else hit)
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+# numpy's error model: the first pass over a row compiles to SIMD code (see _box_pixels)
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _segment_pixels(kind: int, r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int,
                     u1: int, v0: int, v1: int, out: F64) -> None:
     """A capsule or cylinder over a pixel window: a ray that misses the infinite cylinder round the axis
     misses the primitive (caps and end spheres lie inside it); one entering through the side has that
-    entry as its first hit; the rest (caps, rays along the axis) go to _hit."""
+    entry as its first hit; for a capsule, a ray entering the side beyond an end first hits an end
+    sphere (it crosses that end's disc, inside the sphere, before it could reach the side within the
+    segment), so only the two spheres are tested; the rest (caps, rays along the axis) go to _hit.
+    Misses and side hits are settled for a whole row in a branch-free pass, the rest one by one."""
     bax, bay, baz = p[3] - p[0], p[4] - p[1], p[5] - p[2]
     oax, oay, oaz = t[0] - p[0], t[1] - p[1], t[2] - p[2]
     rad = p[6]
     baba = bax * bax + bay * bay + baz * baz
     baoa = bax * oax + bay * oay + baz * oaz
     c = baba * (oax * oax + oay * oay + oaz * oaz) - baoa * baoa - rad * rad * baba
+    inf = math.inf
+    side = np.empty(max(u1 - u0, 0))  # per pixel of a row: side entry, inf (miss), -2 (end spheres), -1
     for v in range(v0, v1):
         y = (v - cy) / fy
-        for u in range(u0, u1):
-            dx, dy, dz = _pixel_ray(r, (u - cx) / fx, y)
+        row = out[v, u0:u1]
+        for i in range(u1 - u0):
+            dx, dy, dz = _pixel_ray(r, (u0 + i - cx) / fx, y)
             bard = bax * dx + bay * dy + baz * dz
             a = baba * (dx * dx + dy * dy + dz * dz) - bard * bard
-            if a > 1e-15:
-                b = baba * (dx * oax + dy * oay + dz * oaz) - baoa * bard
-                h = b * b - a * c
-                if h < 0.0:
-                    continue
-                hit = (-b - math.sqrt(h)) / a
-                if not (hit > _EPS and -1e-12 * baba <= baoa + hit * bard <= baba * (1.0 + 1e-12)):
+            b = baba * (dx * oax + dy * oay + dz * oaz) - baoa * bard
+            h = b * b - a * c
+            hit = (-b - math.sqrt(max(h, 0.0))) / a
+            on_side = hit > _EPS and -1e-12 * baba <= baoa + hit * bard <= baba * (1.0 + 1e-12)
+            lateral = a > 1e-15
+            ends = kind == CAPSULE and lateral and hit > _EPS  # entered the side beyond an end (-2)
+            rest = -2.0 if ends else -1.0
+            side[i] = inf if lateral and h < 0.0 else (hit if lateral and on_side else rest)
+        for i in range(u1 - u0):
+            hit = side[i]
+            if hit < 0.0:
+                dx, dy, dz = _pixel_ray(r, (u0 + i - cx) / fx, y)
+                if hit == -2.0:
+                    hit = min(_sphere(oax, oay, oaz, dx, dy, dz, rad),
+                              _sphere(t[0] - p[3], t[1] - p[4], t[2] - p[5], dx, dy, dz, rad))
+                else:
                     hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
-            else:
-                hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
-            if hit < out[v, u]:
-                out[v, u] = hit
+            if hit < row[i]:
+                row[i] = hit
