@@ -92,40 +92,39 @@ def sense_with(depth: NDArray[np.float64], draws: NDArray[np.uint16]) -> NDArray
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _sense(depth: NDArray[np.float64], draws: NDArray[np.uint16], normal: NDArray[np.float32], band: int,
            fb: np.float32, out: NDArray[np.uint16]) -> None:
-    """The sensing model pixel by pixel (float32 throughout; one pass instead of numpy's dozen)."""
+    """The sensing model pixel by pixel (float32 throughout; one pass instead of numpy's dozen). The
+    depth is held with a border of +inf (no neighbour there: never nearer), so the pixel loop has no
+    branches and compiles to SIMD code; a pixel without a reading is computed, then set to 0."""
     h, w = depth.shape
     far = np.float32(1e3)  # no return: as if very far
-    z = np.empty((h, w), dtype=np.float32)
+    z = np.full((h + 2, w + 2), np.float32(np.inf))
     for i in range(h):
+        zi = z[i + 1]
         for j in range(w):
             d = np.float32(depth[i, j])
-            z[i, j] = d if np.isfinite(d) and d > 0 else far
+            zi[j + 1] = d if np.isfinite(d) and d > 0 else far
     jump, sigma = np.float32(EDGE_JUMP), np.float32(DISPARITY_SIGMA)
     per_step, mm_num = np.float32(1.0 / DISPARITY_STEP), fb * np.float32(1000.0 / DISPARITY_STEP)
     one, zero = np.float32(1.0), np.uint16(0)
+    noise = np.empty(w, dtype=np.float32)
     for i in range(h):
+        up, row, down, o = z[i], z[i + 1], z[i + 2], out[i]
+        for j in range(w):  # the table look-up on its own: a gather would keep the loop below scalar
+            noise[j] = normal[draws[i, j]]
         for j in range(w):
-            a = z[i, j]
-            ok = MIN_RANGE <= a <= MAX_RANGE and j < band
+            a = row[j + 1]
             # Depth edges: the farther pixel of any 4-neighbour pair that jumps by more than EDGE_JUMP.
-            if ok and i > 0 and a > z[i - 1, j] and a - z[i - 1, j] > jump * z[i - 1, j]:
-                ok = False
-            if ok and i + 1 < h and a > z[i + 1, j] and a - z[i + 1, j] > jump * z[i + 1, j]:
-                ok = False
-            if ok and j > 0 and a > z[i, j - 1] and a - z[i, j - 1] > jump * z[i, j - 1]:
-                ok = False
-            if ok and j + 1 < w and a > z[i, j + 1] and a - z[i, j + 1] > jump * z[i, j + 1]:
-                ok = False
-            if not ok:
-                out[i, j] = zero
-                continue
-            disparity = fb / a + sigma * normal[draws[i, j]]
+            n, s, west, east = up[j + 1], down[j + 1], row[j], row[j + 2]
+            edge = ((a > n and a - n > jump * n) or (a > s and a - s > jump * s)
+                    or (a > west and a - west > jump * west) or (a > east and a - east > jump * east))
+            ok = MIN_RANGE <= a <= MAX_RANGE and j < band and not edge
+            disparity = fb / a + sigma * noise[j]
             steps = max(np.rint(disparity * per_step), one)
             mm = np.rint(mm_num / steps)
-            out[i, j] = np.uint16(mm) if mm < MAX_VALUE_MM else zero
+            o[j] = np.uint16(mm) if ok and mm < MAX_VALUE_MM else zero
 
 
 class KinectEmulator:

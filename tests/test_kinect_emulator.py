@@ -110,6 +110,22 @@ def test_the_compiled_model_is_the_whole_array_model(depth: np.ndarray, seed: in
     assert np.array_equal(sense_with(depth, draws), reference_sense(depth, disparity_noise(draws)))
 
 
+@pytest.mark.parametrize("width, height", [(320, 240), (640, 480)])
+def test_the_compiled_model_is_the_whole_array_model_at_full_size(width: int, height: int) -> None:
+    """Whole rows as the rig sends them (the kernel's SIMD loop and its remainder): a ramp from 0.3 m to
+    9 m with steps (depth edges) and holes (0, inf, nan), the same millimetres bit for bit."""
+    rng = np.random.default_rng(width)
+    y, x = np.mgrid[0:height, 0:width]
+    depth = 0.3 + 8.7 * x / width + np.where((y // 7) % 2 == 0, 0.0, 0.3 * y / height)
+    holes = rng.random(depth.shape)
+    depth[holes < 0.02], depth[(holes >= 0.02) & (holes < 0.03)] = 0.0, np.inf
+    depth[holes > 0.99] = np.nan
+    draws = noise_draws(depth.shape, rng)
+    mm = sense_with(depth, draws)
+    assert np.array_equal(mm, reference_sense(depth, disparity_noise(draws)))
+    assert 0.5 < np.mean(mm > 0) < 0.95
+
+
 def test_the_disparity_noise_is_standard_normal() -> None:
     noise = disparity_noise(noise_draws((480, 640), np.random.default_rng(1))).astype(float).ravel()
     assert abs(noise.mean()) < 0.01 and abs(noise.std() - 1.0) < 0.01
