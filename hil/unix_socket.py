@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import socket
 import struct
 from pathlib import Path
@@ -23,6 +24,10 @@ class UnixSocketServer:
         self._listener.listen(1)
         self._listener.setblocking(False)
         self._client: socket.socket | None = None
+        # read() runs every harness step: one poll of both sockets is about 1 us, where a failing accept
+        # and recv (two exceptions) cost 8 us
+        self._poll = select.poll()
+        self._poll.register(self._listener, select.POLLIN)
         self._send_timeout = send_timeout
         self.tx_dropped = 0  # bytes written while no host was connected, or that a host did not take
         self.connections = 0
@@ -40,8 +45,7 @@ class UnixSocketServer:
             client, _ = self._listener.accept()
         except BlockingIOError:
             return
-        if self._client is not None:
-            self._client.close()
+        self._drop()
         # Blocking at the Python level (recv uses MSG_DONTWAIT), bounded by the kernel's send timeout so a
         # host that stops reading cannot stall the harness.
         client.setblocking(True)
@@ -49,12 +53,22 @@ class UnixSocketServer:
         client.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO,
                           struct.pack("ll", sec, int((self._send_timeout - sec) * 1e6)))
         self._client = client
+        self._poll.register(client, select.POLLIN)
         self.connections += 1
+
+    def _drop(self) -> None:
+        if self._client is not None:
+            self._poll.unregister(self._client)
+            self._client.close()
+            self._client = None
 
     def read(self, limit: int = 65536) -> bytes:
         """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
-        self._accept()
-        if self._client is None:
+        ready = {fd for fd, _ in self._poll.poll(0)}
+        fresh = self._listener.fileno() in ready
+        if fresh:
+            self._accept()
+        if self._client is None or not (fresh or self._client.fileno() in ready):
             return b""
         try:
             data = self._client.recv(limit, socket.MSG_DONTWAIT)
@@ -63,8 +77,7 @@ class UnixSocketServer:
         except OSError:
             data = b""
         if not data:  # the host went away
-            self._client.close()
-            self._client = None
+            self._drop()
         return data
 
     def write(self, data: bytes) -> int:
@@ -77,15 +90,12 @@ class UnixSocketServer:
             self._client.sendall(data)
         except OSError:
             self.tx_dropped += len(data)
-            self._client.close()
-            self._client = None
+            self._drop()
             return 0
         return len(data)
 
     def close(self) -> None:
-        if self._client is not None:
-            self._client.close()
-            self._client = None
+        self._drop()
         self._listener.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
