@@ -438,6 +438,9 @@ def _depth(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, kinds: ND
         if kind == BOX:
             _box_pixels(r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
             continue
+        if kind == SPHERE:
+            _sphere_pixels(r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
+            continue
         if CAPSULE <= kind <= CYLINDER:
             _segment_pixels(kind, r, t, fx, fy, cx, cy, p, u0, u1, v0, v1, out)
             continue
@@ -457,11 +460,14 @@ def _pixel_ray(r: F64, x: float, y: float) -> tuple[float, float, float]:
             r[2, 0] * x + r[2, 1] * y + r[2, 2])
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+# numpy's error model: division by zero gives inf (no check and branch per division, which would keep
+# the pixel loop scalar); a ray parallel to a slab is handled by the select on |d| < 1e-15
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _box_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int, u1: int,
                 v0: int, v1: int, out: F64) -> None:
     """_hit's slab test for one box over a pixel window, with what does not depend on the pixel taken
-    out of the loop (the room and the user's boxes are most of a frame's tests: 2.7x faster)."""
+    out of the loop (the room and the user's boxes are most of a frame's tests), and the pixel loop
+    written without branches (selects, min/max) over a row slice, so that it compiles to SIMD code."""
     a = np.empty(3)  # box axis i . pixel direction = a_i x + b_i y + c_i
     b = np.empty(3)
     c = np.empty(3)
@@ -472,61 +478,99 @@ def _box_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F
         b[i] = r[0, 1] * ax + r[1, 1] * ay + r[2, 1] * az
         c[i] = r[0, 2] * ax + r[1, 2] * ay + r[2, 2] * az
         oo[i] = (t[0] - p[0]) * ax + (t[1] - p[1]) * ay + (t[2] - p[2]) * az
+    # per axis: the slab's planes as distances along the axis from the camera, and whether the camera
+    # is outside the slab (a ray parallel to it then misses)
+    n0, n1, n2 = -p[3] - oo[0], -p[4] - oo[1], -p[5] - oo[2]
+    f0, f1, f2 = p[3] - oo[0], p[4] - oo[1], p[5] - oo[2]
+    out0, out1, out2 = n0 > 0.0 or f0 < 0.0, n1 > 0.0 or f1 < 0.0, n2 > 0.0 or f2 < 0.0
+    a0, a1, a2 = a[0], a[1], a[2]
+    inf = math.inf
     for v in range(v0, v1):
         y = (v - cy) / fy
-        for u in range(u0, u1):
-            x = (u - cx) / fx
-            lo = -math.inf
-            hi = math.inf
-            miss = False
-            for i in range(3):
-                dl = a[i] * x + b[i] * y + c[i]
-                h = p[3 + i]
-                if abs(dl) < 1e-15:
-                    if oo[i] < -h or oo[i] > h:
-                        miss = True
-                        break
-                else:
-                    t1 = (-h - oo[i]) / dl
-                    t2 = (h - oo[i]) / dl
-                    if t1 > t2:
-                        t1, t2 = t2, t1
-                    lo = max(lo, t1)
-                    hi = min(hi, t2)
-            if miss or lo > hi + 1e-12 * (1.0 + abs(hi)):
-                continue
-            hit = lo if lo > _EPS else (hi if hi > _EPS else math.inf)
-            if hit < out[v, u]:
-                out[v, u] = hit
+        c0, c1, c2 = b[0] * y + c[0], b[1] * y + c[1], b[2] * y + c[2]
+        # a slice indexed from 0: the index is known non-negative (no wraparound select), which the
+        # loop vectorizer needs
+        row = out[v, u0:u1]
+        for i in range(u1 - u0):
+            x = (u0 + i - cx) / fx
+            d0, d1, d2 = a0 * x + c0, a1 * x + c1, a2 * x + c2
+            s0, s1, s2 = abs(d0) < 1e-15, abs(d1) < 1e-15, abs(d2) < 1e-15
+            t10, t20 = n0 / d0, f0 / d0
+            t11, t21 = n1 / d1, f1 / d1
+            t12, t22 = n2 / d2, f2 / d2
+            lo = max(-inf if s0 else min(t10, t20), -inf if s1 else min(t11, t21),
+                     -inf if s2 else min(t12, t22))
+            hi = min(inf if s0 else max(t10, t20), inf if s1 else max(t11, t21),
+                     inf if s2 else max(t12, t22))
+            miss = (s0 and out0) or (s1 and out1) or (s2 and out2) or lo > hi + 1e-12 * (1.0 + abs(hi))
+            hit = inf if miss else (lo if lo > _EPS else (hi if hi > _EPS else inf))
+            row[i] = min(row[i], hit)
 
 
-@numba.njit(cache=True, fastmath=_FAST)
+# numpy's error model and a row slice: the loop compiles to SIMD code, as _box_pixels'
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _sphere_pixels(r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int, u1: int,
+                   v0: int, v1: int, out: F64) -> None:
+    """_sphere over a pixel window without branches (the user's head and joints: a per-pixel call
+    to _hit cost about 40 ns a pixel)."""
+    ocx, ocy, ocz = t[0] - p[0], t[1] - p[1], t[2] - p[2]
+    c = ocx * ocx + ocy * ocy + ocz * ocz - p[3] * p[3]
+    inf = math.inf
+    for v in range(v0, v1):
+        y = (v - cy) / fy
+        row = out[v, u0:u1]
+        for i in range(u1 - u0):
+            dx, dy, dz = _pixel_ray(r, (u0 + i - cx) / fx, y)
+            a = dx * dx + dy * dy + dz * dz
+            b = ocx * dx + ocy * dy + ocz * dz
+            h = b * b - a * c
+            sq = math.sqrt(max(h, 0.0))
+            near, far = (-b - sq) / a, (-b + sq) / a
+            hit = near if near > _EPS else (far if far > _EPS else inf)
+            row[i] = min(row[i], inf if h < 0.0 or a == 0.0 else hit)
+
+
+# numpy's error model: the first pass over a row compiles to SIMD code (see _box_pixels)
+@numba.njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _segment_pixels(kind: int, r: F64, t: F64, fx: float, fy: float, cx: float, cy: float, p: F64, u0: int,
                     u1: int, v0: int, v1: int, out: F64) -> None:
     """A capsule or cylinder over a pixel window: a ray that misses the infinite cylinder round the axis
     misses the primitive (caps and end spheres lie inside it); one entering through the side has that
-    entry as its first hit; the rest (caps, rays along the axis) go to _hit."""
+    entry as its first hit; for a capsule, a ray entering the side beyond an end first hits an end
+    sphere (it crosses that end's disc, inside the sphere, before it could reach the side within the
+    segment), so only the two spheres are tested; the rest (caps, rays along the axis) go to _hit.
+    Misses and side hits are settled for a whole row in a branch-free pass, the rest one by one."""
     bax, bay, baz = p[3] - p[0], p[4] - p[1], p[5] - p[2]
     oax, oay, oaz = t[0] - p[0], t[1] - p[1], t[2] - p[2]
     rad = p[6]
     baba = bax * bax + bay * bay + baz * baz
     baoa = bax * oax + bay * oay + baz * oaz
     c = baba * (oax * oax + oay * oay + oaz * oaz) - baoa * baoa - rad * rad * baba
+    inf = math.inf
+    side = np.empty(max(u1 - u0, 0))  # per pixel of a row: side entry, inf (miss), -2 (end spheres), -1
     for v in range(v0, v1):
         y = (v - cy) / fy
-        for u in range(u0, u1):
-            dx, dy, dz = _pixel_ray(r, (u - cx) / fx, y)
+        row = out[v, u0:u1]
+        for i in range(u1 - u0):
+            dx, dy, dz = _pixel_ray(r, (u0 + i - cx) / fx, y)
             bard = bax * dx + bay * dy + baz * dz
             a = baba * (dx * dx + dy * dy + dz * dz) - bard * bard
-            if a > 1e-15:
-                b = baba * (dx * oax + dy * oay + dz * oaz) - baoa * bard
-                h = b * b - a * c
-                if h < 0.0:
-                    continue
-                hit = (-b - math.sqrt(h)) / a
-                if not (hit > _EPS and -1e-12 * baba <= baoa + hit * bard <= baba * (1.0 + 1e-12)):
+            b = baba * (dx * oax + dy * oay + dz * oaz) - baoa * bard
+            h = b * b - a * c
+            hit = (-b - math.sqrt(max(h, 0.0))) / a
+            on_side = hit > _EPS and -1e-12 * baba <= baoa + hit * bard <= baba * (1.0 + 1e-12)
+            lateral = a > 1e-15
+            ends = kind == CAPSULE and lateral and hit > _EPS  # entered the side beyond an end (-2)
+            rest = -2.0 if ends else -1.0
+            side[i] = inf if lateral and h < 0.0 else (hit if lateral and on_side else rest)
+        for i in range(u1 - u0):
+            hit = side[i]
+            if hit < 0.0:
+                dx, dy, dz = _pixel_ray(r, (u0 + i - cx) / fx, y)
+                if hit == -2.0:
+                    hit = min(_sphere(oax, oay, oaz, dx, dy, dz, rad),
+                              _sphere(t[0] - p[3], t[1] - p[4], t[2] - p[5], dx, dy, dz, rad))
+                else:
                     hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
-            else:
-                hit = _hit(kind, p, t[0], t[1], t[2], dx, dy, dz)
-            if hit < out[v, u]:
-                out[v, u] = hit
+            if hit < row[i]:
+                row[i] = hit
