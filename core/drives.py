@@ -44,6 +44,10 @@ class WheelGeometry:
         half = self.track_width / 2.0
         return (v - omega * half) / self.wheel_radius, (v + omega * half) / self.wheel_radius
 
+    def yaw_rate(self, left: float, right: float) -> float:
+        """The base's yaw rate (rad/s) from the wheel angular velocities (rad/s, forward positive)."""
+        return (right - left) * self.wheel_radius / self.track_width
+
     def counts_per_s(self, wheel_rad_s: float) -> int:
         """Motor velocity in encoder increments/s (the drives' velocity unit) for a wheel velocity."""
         return round(wheel_rad_s * self.gear_ratio * self.encoder_counts / (2.0 * math.pi))

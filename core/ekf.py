@@ -16,7 +16,12 @@ Decisions on the paper's gaps:
 - mode="discrete" (default): nonlinear propagation, q by the exact exponential of w dt, F = I + A dt with
   the exact quaternion block, P = F P F^T + Q, Joseph-form update, q renormalised, P symmetrised.
 - mode="paper": the literal procedure of sec. 3.1: x += A x dt (which drops f_b), P = A P A^T + Q (no dt),
-  P -= K H P. Kept so the difference can be measured, not for use.
+  P -= K H P. Kept so the difference can be measured, not for use; it ignores the base rate (below).
+- The paper's base frame is inertial, but it is the robot's and turns with it: the gyro measures the hand's
+  rotation in the world, the linkage the rotation relative to the base. The discrete mode takes the base's
+  own rate (odometry's yaw rate) and propagates in the turning frame (core/ekf_kernels.dynamics): exact
+  for a rigid rotation of base and hand; the base's linear acceleration is left out (its measured size:
+  docs/core-math.md).
 """
 
 from __future__ import annotations
@@ -53,6 +58,7 @@ class HandEkf:
         self._predict = kern.predict_paper if mode == "paper" else kern.predict_discrete
         self._joseph = mode != "paper"
         self._z = np.empty(10)
+        self._no_turn = np.zeros(3)
 
     @property
     def position(self) -> tuple[float, float, float]:
@@ -71,12 +77,15 @@ class HandEkf:
         kern.normalise_q(self.x)
         self.P = self.p0.copy()
 
-    def predict(self, f: Sequence[float], w: Sequence[float], dt: float) -> None:
-        """Propagate over dt (s) with specific force f (m/s^2) and angular rate w (rad/s), body frame.
+    def predict(self, f: Sequence[float], w: Sequence[float], dt: float,
+                base_rate: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Propagate over dt (s) with specific force f (m/s^2) and angular rate w (rad/s), body frame, in a
+        base frame turning at base_rate (rad/s, base frame: the robot's own rotation, from odometry).
         A step of dt <= 0 does nothing (the fusion front end orders samples by time)."""
         if dt <= 0.0:
             return
-        self.P = self._predict(self.x, self.P, np.asarray(f, dtype=float), np.asarray(w, dtype=float),
+        wb = self._no_turn if self.mode == "paper" else np.asarray(base_rate, dtype=float)
+        self.P = self._predict(self.x, self.P, np.asarray(f, dtype=float), np.asarray(w, dtype=float), wb,
                                dt, self.gz, self.q_step * (dt / self.t_imu) if self._joseph else self.q_step)
 
     def update(self, p: Sequence[float], v: Sequence[float], q: Sequence[float]) -> float:

@@ -34,17 +34,27 @@ def dcm(x: FloatArray) -> FloatArray:
 
 
 @jit
-def right_mul(A: FloatArray, r0: int, c0: int, p0: float, p1: float, p2: float, p3: float, k: float) -> None:
-    """A[r0:r0+4, c0:c0+4] = k M(p), where q (x) p = M(p) q (Hamilton product)."""
-    m = ((p0, -p1, -p2, -p3), (p1, p0, p3, -p2), (p2, -p3, p0, p1), (p3, p2, -p1, p0))
-    for i in range(4):
-        for j in range(4):
-            A[r0 + i, c0 + j] = k * m[i][j]
+def qmat(p0: float, p1: float, p2: float, p3: float, left: bool) -> FloatArray:
+    """The 4x4 matrix of a Hamilton product with p: p (x) q = L(p) q (left), q (x) p = M(p) q (right)."""
+    s = 1.0 if left else -1.0
+    return np.array([[p0, -p1, -p2, -p3], [p1, p0, -s * p3, s * p2], [p2, s * p3, p0, -s * p1],
+                     [p3, -s * p2, s * p1, p0]])
 
 
 @jit
-def set4(A: FloatArray, r: int, a: float, b: float, c: float, d: float) -> None:
-    A[r, 6], A[r, 7], A[r, 8], A[r, 9] = a, b, c, d
+def dcm_dq(x: FloatArray) -> FloatArray:
+    """dR/dq of R(q) as written in dcm (q not normalised, as the paper's A differentiates eq. 7): 3x3x4."""
+    q0, q1, q2, q3 = 2.0 * x[6], 2.0 * x[7], 2.0 * x[8], 2.0 * x[9]
+    return np.array([
+        [[0.0, 0.0, -2 * q2, -2 * q3], [-q3, q2, q1, -q0], [q2, q3, q0, q1]],
+        [[q3, q2, q1, q0], [0.0, -2 * q1, 0.0, -2 * q3], [-q1, -q0, q3, q2]],
+        [[-q2, q3, -q0, q1], [q1, q0, q3, q2], [0.0, -2 * q1, -2 * q2, 0.0]]])
+
+
+@jit
+def cross_matrix(u: FloatArray) -> FloatArray:
+    """[u x]: cross_matrix(u) @ v = u x v."""
+    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
 
 
 @jit
@@ -58,34 +68,34 @@ def symmetrise(P: FloatArray) -> FloatArray:
 
 
 @jit
-def dynamics(x: FloatArray, f: FloatArray, w: FloatArray, gz: float, A: FloatArray, xdot: FloatArray) -> None:
-    """Continuous Jacobian A (eq. 9, 10x10, overwritten) and the p, v rows of f(x, u) (eq. 4-5)."""
-    v0, v1, v2, q0, q1, q2, q3 = x[3], x[4], x[5], x[6], x[7], x[8], x[9]
-    w0, w1, w2 = w[0], w[1], w[2]
+def dynamics(x: FloatArray, f: FloatArray, w: FloatArray, wb: FloatArray, gz: float, A: FloatArray,
+             xdot: FloatArray) -> None:
+    """Continuous Jacobian A (eq. 9, 10x10, overwritten) and the p, v rows of f(x, u) (eq. 4-5), in a base
+    frame turning at wb (its own frame, rad/s; zero: the paper's inertial base):
+        p_dot = R v,  v_dot = f + R^T g_n - (w + R^T wb) x v - R^T (wb x (wb x p)),
+        q_dot = 1/2 q (x) (0, w) - 1/2 (0, wb) (x) q
+    (the gyro measures the hand's rotation in the world, the linkage its rotation relative to the base;
+    the velocity terms are the Coriolis and centripetal accelerations of the turning frame)."""
+    p, v = x[0:3], x[3:6]
     R = dcm(x)
+    dR = dcm_dq(x)
+    b = R.T @ wb  # the base's rate in the body frame
+    u = w + b
+    c = np.cross(wb, np.cross(wb, p))
+    g = np.array([0.0, 0.0, gz])
     A[:, :] = 0.0
     A[0:3, 3:6] = R
-    # d(R(q) v)/dq
-    set4(A, 0, -2 * q3 * v1 + 2 * q2 * v2, 2 * q2 * v1 + 2 * q3 * v2,
-           -4 * q2 * v0 + 2 * q1 * v1 + 2 * q0 * v2, -4 * q3 * v0 - 2 * q0 * v1 + 2 * q1 * v2)
-    set4(A, 1, 2 * q3 * v0 - 2 * q1 * v2, 2 * q2 * v0 - 4 * q1 * v1 - 2 * q0 * v2,
-           2 * q1 * v0 + 2 * q3 * v2, 2 * q0 * v0 - 4 * q3 * v1 + 2 * q2 * v2)
-    set4(A, 2, -2 * q2 * v0 + 2 * q1 * v1, 2 * q3 * v0 + 2 * q0 * v1 - 4 * q1 * v2,
-           -2 * q0 * v0 + 2 * q3 * v1 - 4 * q2 * v2, 2 * q1 * v0 + 2 * q2 * v1)
-    # -[w x]
-    A[3, 4], A[3, 5], A[4, 3], A[4, 5], A[5, 3], A[5, 4] = w2, -w1, -w2, w0, w1, -w0
-    # d(R(q)^T g_n)/dq with g_n = (0, 0, gz)
-    g2 = 2.0 * gz
-    set4(A, 3, -g2 * q2, g2 * q3, -g2 * q0, g2 * q1)
-    set4(A, 4, g2 * q1, g2 * q0, g2 * q3, g2 * q2)
-    set4(A, 5, 0.0, -2.0 * g2 * q1, -2.0 * g2 * q2, 0.0)
-    # q_dot = 1/2 q (x) (0, w)
-    right_mul(A, 6, 6, 0.0, w0, w1, w2, 0.5)
-    for i in range(3):
-        xdot[i] = R[i, 0] * v0 + R[i, 1] * v1 + R[i, 2] * v2
-    xdot[3] = f[0] + R[2, 0] * gz - (w1 * v2 - w2 * v1)
-    xdot[4] = f[1] + R[2, 1] * gz - (w2 * v0 - w0 * v2)
-    xdot[5] = f[2] + R[2, 2] * gz - (w0 * v1 - w1 * v0)
+    Wb = cross_matrix(wb)
+    A[3:6, 0:3] = -R.T @ Wb @ Wb
+    A[3:6, 3:6] = -cross_matrix(u)
+    Vx = cross_matrix(v)
+    for k in range(4):
+        Dk = np.ascontiguousarray(dR[:, :, k])
+        A[0:3, 6 + k] = Dk @ v  # d(R v)/dq
+        A[3:6, 6 + k] = Dk.T @ (g - c) + Vx @ (Dk.T @ wb)  # d(R^T (g - c))/dq - d(b x v)/dq
+    A[6:10, 6:10] = 0.5 * qmat(0.0, w[0], w[1], w[2], False) - 0.5 * qmat(0.0, wb[0], wb[1], wb[2], True)
+    xdot[0:3] = R @ v
+    xdot[3:6] = f + R.T @ (g - c) - np.cross(u, v)
 
 
 @jit
@@ -104,28 +114,33 @@ def sandwich(F: FloatArray, P: FloatArray, qd: FloatArray) -> FloatArray:
 
 
 @jit
-def step(x: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float) -> FloatArray:
-    """Nonlinear propagation of x over dt (in place); returns F = I + A dt with the exact quaternion block
-    (q_{k+1} = q_k (x) exp(w dt / 2), linear in q_k), projected on the tangent space of unit q."""
-    A = np.empty((10, 10))
-    xdot = np.empty(6)
-    dynamics(x, f, w, gz, A, xdot)
-    F = np.eye(10) + A * dt
+def half_turn(w: FloatArray, dt: float) -> FloatArray:
+    """exp(w dt / 2): the unit quaternion of a rotation by w dt."""
     wn = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     half = 0.5 * wn * dt
     k = 0.5 * dt if wn < 1e-12 else math.sin(half) / wn
-    e0, e1, e2, e3 = math.cos(half), k * w[0], k * w[1], k * w[2]
-    right_mul(F, 6, 6, e0, e1, e2, e3, 1.0)
-    q0, q1, q2, q3 = x[6], x[7], x[8], x[9]
-    x[6] = q0 * e0 - q1 * e1 - q2 * e2 - q3 * e3
-    x[7] = q0 * e1 + q1 * e0 + q2 * e3 - q3 * e2
-    x[8] = q0 * e2 - q1 * e3 + q2 * e0 + q3 * e1
-    x[9] = q0 * e3 + q1 * e2 - q2 * e1 + q3 * e0
+    return np.array([math.cos(half), k * w[0], k * w[1], k * w[2]])
+
+
+@jit
+def step(x: FloatArray, f: FloatArray, w: FloatArray, wb: FloatArray, dt: float, gz: float) -> FloatArray:
+    """Nonlinear propagation of x over dt (in place); returns F = I + A dt with the exact quaternion block
+    (q_{k+1} = exp(-wb dt / 2) (x) q_k (x) exp(w dt / 2), linear in q_k, exact for constant rates),
+    projected on the tangent space of unit q."""
+    A = np.empty((10, 10))
+    xdot = np.empty(6)
+    dynamics(x, f, w, wb, gz, A, xdot)
+    F = np.eye(10) + A * dt
+    e = half_turn(w, dt)
+    eb = half_turn(-wb, dt)
+    F[6:10, 6:10] = qmat(eb[0], eb[1], eb[2], eb[3], True) @ qmat(e[0], e[1], e[2], e[3], False)
+    q = x[6:10].copy()
+    x[6:10] = F[6:10, 6:10] @ q
     normalise_q(x)
     x[0:6] += xdot * dt
     # q lives on the unit sphere: F is the Jacobian of the step with q normalised on the way in and out,
     # so the radial direction (no degree of freedom) carries no spurious information (NEES test).
-    pin = np.eye(4) - np.outer(np.array([q0, q1, q2, q3]), np.array([q0, q1, q2, q3]))
+    pin = np.eye(4) - np.outer(q, q)
     pout = np.eye(4) - np.outer(x[6:10], x[6:10])
     F[:, 6:10] = F[:, 6:10].copy() @ pin
     F[6:10, :] = pout @ F[6:10, :].copy()
@@ -133,19 +148,19 @@ def step(x: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float) -> F
 
 
 @jit
-def predict_discrete(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float,
-                     qd: FloatArray) -> FloatArray:
+def predict_discrete(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray, wb: FloatArray, dt: float,
+                     gz: float, qd: FloatArray) -> FloatArray:
     """The discrete EKF's prediction: x in place, returns F P F^T + Q."""
-    return sandwich(step(x, f, w, dt, gz), P, qd)
+    return sandwich(step(x, f, w, wb, dt, gz), P, qd)
 
 
 @jit
-def predict_paper(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray, dt: float, gz: float,
-                  qd: FloatArray) -> FloatArray:
+def predict_paper(x: FloatArray, P: FloatArray, f: FloatArray, w: FloatArray, wb: FloatArray, dt: float,
+                  gz: float, qd: FloatArray) -> FloatArray:
     """Sec. 3.1's prediction steps (1)-(5) literally: x += A x dt, normalise q, P = A P A^T + Q."""
     A = np.empty((10, 10))
     xdot = np.empty(6)
-    dynamics(x, f, w, gz, A, xdot)
+    dynamics(x, f, w, wb, gz, A, xdot)
     x[:] = x + (A @ x) * dt
     normalise_q(x)
     return sandwich(A, P, qd)

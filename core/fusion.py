@@ -10,6 +10,9 @@ A missing stream degrades the filter and is reported in `Health.mode`:
 - "prediction_only": no linkage, IMU dead reckoning for at most `max_coast` s, then no estimate (the
   filter restarts from the linkage when it returns);
 - "none": neither.
+A third, optional stream, the robot's own yaw rate from wheel odometry, enters the prediction: without it
+the filter treats the base frame as inertial, as the paper does, and a turn of the robot reads as a
+turn of the hand (measured: docs/core-math.md).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from core.ekf import HandEkf, Mode
 from core.kinematics import Chain, body_velocity
 from core.rotations import Vec3, matrix_to_quat, quat_to_matrix
 
-IMU, ENCODERS = 0, 1
+IMU, ENCODERS, BASE = 0, 1, 2
 
 
 @dataclass
@@ -33,6 +36,7 @@ class Health:
     mode: str = "none"
     imu_samples: int = 0
     encoder_samples: int = 0
+    base_samples: int = 0
     late: int = 0
     duplicates: int = 0
     malformed: int = 0  # samples with non-finite values, dropped
@@ -59,7 +63,7 @@ class _Sample:
 class HandFusion:
     def __init__(self, desc: RobotDescription, mode: Mode = "discrete", *, reorder_window: float = 0.02,
                  imu_timeout: float = 0.05, encoder_timeout: float = 0.05, max_coast: float = 0.25,
-                 rate_window: float = 0.02) -> None:
+                 rate_window: float = 0.02, base_timeout: float = 0.1) -> None:
         self.chain = Chain.from_linkage(desc.linkage)
         self.ekf = HandEkf(desc.ekf, desc.imu_rate_hz, mode)
         self.reorder_window = reorder_window
@@ -67,13 +71,15 @@ class HandFusion:
         self.encoder_timeout = encoder_timeout
         self.max_coast = max_coast
         self.rate_window = rate_window
+        self.base_timeout = base_timeout
         self.health = Health()
         self._heap: list[_Sample] = []
         self._pending: set[tuple[int, float]] = set()
         self._seq = 0
         self._newest = -math.inf
         self._t = -math.inf  # the filter's time
-        self._last = [-math.inf, -math.inf]  # last processed timestamp per stream
+        self._last = [-math.inf, -math.inf, -math.inf]  # last processed timestamp per stream
+        self._base = (0.0, 0.0, 0.0)  # the base's own rate (rad/s, base frame), held
         self._imu: tuple[tuple[float, ...], tuple[float, ...]] | None = None
         self._joints: deque[tuple[float, tuple[float, ...]]] = deque()
         self.initialised = False
@@ -88,6 +94,12 @@ class HandFusion:
         if len(angles) != self.chain.n:
             raise ValueError(f"expected {self.chain.n} joint angles, got {len(angles)}")
         self._add(ENCODERS, t, (tuple(map(float, angles)), ()))
+
+    def add_base_rate(self, t: float, yaw_rate: float) -> None:
+        """The robot's own yaw rate (rad/s, about the base's z), from wheel odometry: the linkage measures
+        the hand relative to the base, the gyro in the world. Held until the next; none for `base_timeout`
+        s counts as a base at rest (the paper's assumption)."""
+        self._add(BASE, t, ((float(yaw_rate),), ()))
 
     def _add(self, stream: int, t: float, data: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
         if not all(math.isfinite(v) for part in data for v in part):
@@ -117,6 +129,9 @@ class HandFusion:
             self._last[s.stream] = s.t
             if s.stream == IMU:
                 self._on_imu(s.t, s.data)
+            elif s.stream == BASE:
+                self.health.base_samples += 1
+                self._base = (0.0, 0.0, s.data[0][0])
             else:
                 self._on_joints(s.t, s.data[0])
 
@@ -126,8 +141,9 @@ class HandFusion:
         rotation: the specific force then cancels gravity."""
         dt = t - self._t
         if imu is not None and dt <= self.imu_timeout:
-            self.ekf.predict(imu[0], imu[1], dt)
-        else:
+            base = self._base if self._t - self._last[BASE] <= self.base_timeout else (0.0, 0.0, 0.0)
+            self.ekf.predict(imu[0], imu[1], dt, base)
+        else:  # the hand at rest relative to the base: no base rate either
             R = quat_to_matrix(self.ekf.quaternion)
             g = self.ekf.gz
             self.ekf.predict((-R[6] * g, -R[7] * g, -R[8] * g), (0.0, 0.0, 0.0), dt)

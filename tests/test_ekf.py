@@ -17,7 +17,7 @@ from core import description
 from core import ekf_kernels as kern
 from core.description import EkfNoise
 from core.ekf import GRAVITY, HandEkf
-from core.rotations import quat_exp, quat_mul, quat_to_matrix
+from core.rotations import quat_exp, quat_log, quat_mul, quat_to_matrix
 
 DESC = description.load()
 vec3 = arrays(np.float64, 3, elements=st.floats(-5, 5))
@@ -45,20 +45,21 @@ def numeric_jacobian(fun, x: np.ndarray, h: float = 1e-6) -> np.ndarray:  # type
     return np.array(cols).T
 
 
-@given(vec3, vec3, unit_q, vec3, vec3, st.floats(1e-3, 0.05))
+@given(vec3, vec3, unit_q, vec3, vec3, vec3, st.floats(1e-3, 0.05))
 @settings(max_examples=60, deadline=None)
 def test_transition_matrix_is_the_jacobian_of_the_discrete_step(
-    p: np.ndarray, v: np.ndarray, q: np.ndarray, f: np.ndarray, w: np.ndarray, dt: float
+    p: np.ndarray, v: np.ndarray, q: np.ndarray, f: np.ndarray, w: np.ndarray, wb: np.ndarray, dt: float
 ) -> None:
+    """Also in a turning base frame (wb: the base's own rate)."""
     x = np.concatenate([p, v, q])
 
     def stepped(xx: np.ndarray) -> np.ndarray:
         y = xx.copy()
         y[6:] /= np.linalg.norm(y[6:])  # the state's q is a unit quaternion: only its direction counts
-        kern.step(y, f, w, dt, -GRAVITY)
+        kern.step(y, f, w, wb, dt, -GRAVITY)
         return y
 
-    F = kern.step(x.copy(), f, w, dt, -GRAVITY)
+    F = kern.step(x.copy(), f, w, wb, dt, -GRAVITY)
     assert np.allclose(numeric_jacobian(stepped, x), F, atol=1e-6)
 
 
@@ -213,7 +214,7 @@ def mean_nees(r_filter_scale: float, runs: int = 25, steps: int = 200) -> float:
             # diagonal Q ignores gyro noise entering through w x v, which matters only at many m/s
             R = np.array(quat_to_matrix(x[6:])).reshape(3, 3)
             f, w = R.T @ [0, 0, GRAVITY] + rng.normal(0, 2, 3), rng.normal(0, 1, 3)
-            kern.step(x, f, w, dt, -GRAVITY)
+            kern.step(x, f, w, np.zeros(3), dt, -GRAVITY)
             k.predict(f + rng.normal(0, sf, 3), w + rng.normal(0, sw, 3), dt)
             k.update(*measure(x))
             if i < 20:
@@ -233,3 +234,37 @@ def test_nees_is_chi_square_consistent_and_the_check_has_power() -> None:
     lo, hi = chi2.ppf(0.005, dof * runs) / runs, chi2.ppf(0.995, dof * runs) / runs
     assert lo < mean_nees(1.0, runs) < hi
     assert not lo < mean_nees(10.0, runs) < hi  # a filter with R ten times too large fails it
+
+
+def attitude_error(q: np.ndarray, truth: np.ndarray) -> float:
+    return float(np.linalg.norm(quat_log(quat_mul((truth[0], -truth[1], -truth[2], -truth[3]), q))))
+
+
+@given(arrays(np.float64, 3, elements=st.floats(-0.6, 0.6)), unit_q, st.floats(0.1, 1.0),
+       st.sampled_from([-1.0, 1.0]), st.floats(0.004, 0.02))
+@settings(max_examples=40, deadline=None)
+def test_base_rate_makes_a_rigid_turn_of_base_and_hand_exact(
+    p: np.ndarray, q: np.ndarray, rate: float, sign: float, dt: float
+) -> None:
+    """The base turns about its vertical axis at a constant rate with the hand held still on it: the gyro
+    reads R^T wb, the accelerometer the centripetal acceleration less gravity. Propagated for 1 s without
+    any linkage update, the filter given the base's rate stays where the hand is; the paper mode (which
+    ignores it) and the discrete mode without it turn the hand with the robot."""
+    wb = np.array([0.0, 0.0, sign * rate])
+    R = np.array(quat_to_matrix(q)).reshape(3, 3)
+    w = R.T @ wb
+    f = R.T @ (np.cross(wb, np.cross(wb, p)) + np.array([0.0, 0.0, GRAVITY]))
+    filters = {"base": HandEkf(DESC.ekf, DESC.imu_rate_hz), "none": HandEkf(DESC.ekf, DESC.imu_rate_hz),
+               "paper": HandEkf(DESC.ekf, DESC.imu_rate_hz, mode="paper")}
+    for k in filters.values():
+        k.initialise(p, q)
+    for _ in range(round(1.0 / dt)):
+        filters["base"].predict(f, w, dt, wb)
+        filters["none"].predict(f, w, dt)
+        filters["paper"].predict(f, w, dt, wb)
+    turned = rate * round(1.0 / dt) * dt
+    exact = filters["base"]
+    assert np.linalg.norm(exact.x[:3] - p) < 1e-9 and np.linalg.norm(exact.x[3:6]) < 1e-9
+    assert attitude_error(exact.x[6:], q) < 1e-9
+    assert abs(attitude_error(filters["none"].x[6:], q) - turned) < 1e-6  # the robot's whole turn
+    assert attitude_error(filters["paper"].x[6:], q) > 0.5 * turned

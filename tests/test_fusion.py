@@ -12,7 +12,7 @@ from core import description
 from core.ekf import GRAVITY
 from core.fusion import HandFusion
 from core.kinematics import Chain, fk
-from core.rotations import as_array
+from core.rotations import as_array, matrix_to_quat, quat_log, quat_mul
 
 DESC = description.load()
 CHAIN = Chain.from_linkage(DESC.linkage)
@@ -41,6 +41,8 @@ def feed(fusion: HandFusion, seq: list[tuple[str, float, tuple[np.ndarray, ...]]
     for kind, t, data in seq:
         if kind == "enc":
             fusion.add_joints(t, data[0])
+        elif kind == "odo":
+            fusion.add_base_rate(t, float(data[0][0]))
         else:
             fusion.add_imu(t, data[0], data[1])
 
@@ -137,3 +139,27 @@ def test_an_imu_gap_is_not_integrated_over() -> None:
 
     assert error(HandFusion(DESC)) < 0.01
     assert error(HandFusion(DESC, imu_timeout=10.0)) > 0.05
+
+
+def test_the_robots_own_turn_from_odometry_is_taken_out_of_the_gyro() -> None:
+    """The robot turns at 0.5 rad/s with the hand held still on the linkage: the gyro sees the turn, the
+    linkage does not. With the odometry's yaw rate (50 Hz) the estimate stays on the linkage's; without it,
+    or once the odometry stops (older than base_timeout: a base at rest), it turns with the robot."""
+    pose = fk(CHAIN, Q0)
+    R, p = as_array(pose.R), np.array(pose.p)
+    wb = np.array([0.0, 0.0, 0.5])
+    imu = (R.T @ (np.cross(wb, np.cross(wb, p)) + np.array([0.0, 0.0, GRAVITY])), R.T @ wb)
+    seq = [("enc", k / 250, (Q0,)) for k in range(500)] + [("imu", 0.002 + k / 100, imu) for k in range(200)]
+
+    def attitude_error(until: float) -> float:
+        odometry = [("odo", k / 50, (wb[2:],)) for k in range(100) if k / 50 < until]
+        f = HandFusion(DESC)
+        feed(f, sorted(seq + odometry, key=lambda s: s[1]))
+        f.flush()
+        q, qt = f.ekf.quaternion, matrix_to_quat(pose.R)
+        assert f.health.base_samples == len(odometry)
+        return float(np.linalg.norm(quat_log(quat_mul((qt[0], -qt[1], -qt[2], -qt[3]), q))))
+
+    assert attitude_error(math.inf) < 1e-3
+    assert attitude_error(0.0) > 0.1  # no odometry: the paper's inertial base
+    assert attitude_error(1.0) > 0.05  # odometry lost at 1 s
