@@ -37,24 +37,29 @@ def dcm(x: FloatArray) -> FloatArray:
 def qmat(p0: float, p1: float, p2: float, p3: float, left: bool) -> FloatArray:
     """The 4x4 matrix of a Hamilton product with p: p (x) q = L(p) q (left), q (x) p = M(p) q (right)."""
     s = 1.0 if left else -1.0
-    return np.array([[p0, -p1, -p2, -p3], [p1, p0, -s * p3, s * p2], [p2, s * p3, p0, -s * p1],
-                     [p3, -s * p2, s * p1, p0]])
+    m = np.empty((4, 4))
+    m[0, 0], m[0, 1], m[0, 2], m[0, 3] = p0, -p1, -p2, -p3
+    m[1, 0], m[1, 1], m[1, 2], m[1, 3] = p1, p0, -s * p3, s * p2
+    m[2, 0], m[2, 1], m[2, 2], m[2, 3] = p2, s * p3, p0, -s * p1
+    m[3, 0], m[3, 1], m[3, 2], m[3, 3] = p3, -s * p2, s * p1, p0
+    return m
 
 
 @jit
 def dcm_dq(x: FloatArray) -> FloatArray:
     """dR/dq of R(q) as written in dcm (q not normalised, as the paper's A differentiates eq. 7): 3x3x4."""
     q0, q1, q2, q3 = 2.0 * x[6], 2.0 * x[7], 2.0 * x[8], 2.0 * x[9]
-    return np.array([
-        [[0.0, 0.0, -2 * q2, -2 * q3], [-q3, q2, q1, -q0], [q2, q3, q0, q1]],
-        [[q3, q2, q1, q0], [0.0, -2 * q1, 0.0, -2 * q3], [-q1, -q0, q3, q2]],
-        [[-q2, q3, -q0, q1], [q1, q0, q3, q2], [0.0, -2 * q1, -2 * q2, 0.0]]])
-
-
-@jit
-def cross_matrix(u: FloatArray) -> FloatArray:
-    """[u x]: cross_matrix(u) @ v = u x v."""
-    return np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    d = np.empty((3, 3, 4))
+    d[0, 0, 0], d[0, 0, 1], d[0, 0, 2], d[0, 0, 3] = 0.0, 0.0, -2 * q2, -2 * q3
+    d[0, 1, 0], d[0, 1, 1], d[0, 1, 2], d[0, 1, 3] = -q3, q2, q1, -q0
+    d[0, 2, 0], d[0, 2, 1], d[0, 2, 2], d[0, 2, 3] = q2, q3, q0, q1
+    d[1, 0, 0], d[1, 0, 1], d[1, 0, 2], d[1, 0, 3] = q3, q2, q1, q0
+    d[1, 1, 0], d[1, 1, 1], d[1, 1, 2], d[1, 1, 3] = 0.0, -2 * q1, 0.0, -2 * q3
+    d[1, 2, 0], d[1, 2, 1], d[1, 2, 2], d[1, 2, 3] = -q1, -q0, q3, q2
+    d[2, 0, 0], d[2, 0, 1], d[2, 0, 2], d[2, 0, 3] = -q2, q3, -q0, q1
+    d[2, 1, 0], d[2, 1, 1], d[2, 1, 2], d[2, 1, 3] = q1, q0, q3, q2
+    d[2, 2, 0], d[2, 2, 1], d[2, 2, 2], d[2, 2, 3] = 0.0, -2 * q1, -2 * q2, 0.0
+    return d
 
 
 @jit
@@ -76,26 +81,57 @@ def dynamics(x: FloatArray, f: FloatArray, w: FloatArray, wb: FloatArray, gz: fl
         q_dot = 1/2 q (x) (0, w) - 1/2 (0, wb) (x) q
     (the gyro measures the hand's rotation in the world, the linkage its rotation relative to the base;
     the velocity terms are the Coriolis and centripetal accelerations of the turning frame)."""
-    p, v = x[0:3], x[3:6]
+    v0, v1, v2 = x[3], x[4], x[5]
     R = dcm(x)
     dR = dcm_dq(x)
-    b = R.T @ wb  # the base's rate in the body frame
-    u = w + b
-    c = np.cross(wb, np.cross(wb, p))
-    g = np.array([0.0, 0.0, gz])
+    b0 = R[0, 0] * wb[0] + R[1, 0] * wb[1] + R[2, 0] * wb[2]  # b = R^T wb, the base's rate in the body frame
+    b1 = R[0, 1] * wb[0] + R[1, 1] * wb[1] + R[2, 1] * wb[2]
+    b2 = R[0, 2] * wb[0] + R[1, 2] * wb[1] + R[2, 2] * wb[2]
+    u0, u1, u2 = w[0] + b0, w[1] + b1, w[2] + b2
+    # gc = g_n - wb x (wb x p) = g_n + |wb|^2 p - (wb . p) wb, and d(gc)/dp = |wb|^2 I - wb wb^T
+    ww = wb[0] * wb[0] + wb[1] * wb[1] + wb[2] * wb[2]
+    wp = wb[0] * x[0] + wb[1] * x[1] + wb[2] * x[2]
+    gc = np.empty(3)
+    for i in range(3):
+        gc[i] = ww * x[i] - wp * wb[i]
+    gc[2] += gz
     A[:, :] = 0.0
-    A[0:3, 3:6] = R
-    Wb = cross_matrix(wb)
-    A[3:6, 0:3] = -R.T @ Wb @ Wb
-    A[3:6, 3:6] = -cross_matrix(u)
-    Vx = cross_matrix(v)
+    for i in range(3):
+        for j in range(3):
+            A[i, 3 + j] = R[i, j]
+            s = 0.0
+            for m in range(3):
+                s += R[m, i] * ((ww if m == j else 0.0) - wb[m] * wb[j])
+            A[3 + i, j] = s  # d(R^T gc)/dp
+    A[3, 4], A[3, 5], A[4, 3], A[4, 5], A[5, 3], A[5, 4] = u2, -u1, -u2, u0, u1, -u0  # -[u x]
     for k in range(4):
-        Dk = np.ascontiguousarray(dR[:, :, k])
-        A[0:3, 6 + k] = Dk @ v  # d(R v)/dq
-        A[3:6, 6 + k] = Dk.T @ (g - c) + Vx @ (Dk.T @ wb)  # d(R^T (g - c))/dq - d(b x v)/dq
-    A[6:10, 6:10] = 0.5 * qmat(0.0, w[0], w[1], w[2], False) - 0.5 * qmat(0.0, wb[0], wb[1], wb[2], True)
-    xdot[0:3] = R @ v
-    xdot[3:6] = f + R.T @ (g - c) - np.cross(u, v)
+        d0 = d1 = d2 = 0.0  # d(R^T wb)/dq_k
+        for i in range(3):
+            rv = 0.0
+            rg = 0.0
+            for j in range(3):
+                rv += dR[i, j, k] * x[3 + j]
+                rg += dR[j, i, k] * gc[j]
+            A[i, 6 + k] = rv  # d(R v)/dq
+            A[3 + i, 6 + k] = rg  # d(R^T gc)/dq
+        for j in range(3):
+            d0 += dR[j, 0, k] * wb[j]
+            d1 += dR[j, 1, k] * wb[j]
+            d2 += dR[j, 2, k] * wb[j]
+        A[3, 6 + k] += v1 * d2 - v2 * d1  # -d(b x v)/dq = v x db/dq
+        A[4, 6 + k] += v2 * d0 - v0 * d2
+        A[5, 6 + k] += v0 * d1 - v1 * d0
+    # q_dot = 1/2 q (x) (0, w) - 1/2 (0, wb) (x) q
+    Mw = qmat(0.0, w[0], w[1], w[2], False)
+    Lb = qmat(0.0, wb[0], wb[1], wb[2], True)
+    for i in range(4):
+        for j in range(4):
+            A[6 + i, 6 + j] = 0.5 * (Mw[i, j] - Lb[i, j])
+    for i in range(3):
+        xdot[i] = R[i, 0] * v0 + R[i, 1] * v1 + R[i, 2] * v2
+    xdot[3] = R[0, 0] * gc[0] + R[1, 0] * gc[1] + R[2, 0] * gc[2] - (u1 * v2 - u2 * v1) + f[0]
+    xdot[4] = R[0, 1] * gc[0] + R[1, 1] * gc[1] + R[2, 1] * gc[2] - (u2 * v0 - u0 * v2) + f[1]
+    xdot[5] = R[0, 2] * gc[0] + R[1, 2] * gc[1] + R[2, 2] * gc[2] - (u0 * v1 - u1 * v0) + f[2]
 
 
 @jit
@@ -133,9 +169,10 @@ def step(x: FloatArray, f: FloatArray, w: FloatArray, wb: FloatArray, dt: float,
     F = np.eye(10) + A * dt
     e = half_turn(w, dt)
     eb = half_turn(-wb, dt)
-    F[6:10, 6:10] = qmat(eb[0], eb[1], eb[2], eb[3], True) @ qmat(e[0], e[1], e[2], e[3], False)
+    Fq = qmat(eb[0], eb[1], eb[2], eb[3], True) @ qmat(e[0], e[1], e[2], e[3], False)
+    F[6:10, 6:10] = Fq
     q = x[6:10].copy()
-    x[6:10] = F[6:10, 6:10] @ q
+    x[6:10] = Fq @ q
     normalise_q(x)
     x[0:6] += xdot * dt
     # q lives on the unit sphere: F is the Jacobian of the step with q normalised on the way in and out,
