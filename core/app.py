@@ -320,16 +320,13 @@ class CoreApp:
         cpu0 = time.thread_time()  # measurement only: CPU per cycle for the telemetry and the report
         t = self.t = self.gate.advance()
         self._release(t)
-        before = self.drives.status()
-        # the robot's own turn (the drives' feedback from the last SYNC, <= one cycle old): the gyro measures
-        # the hand's rotation in the world, the linkage relative to the base (docs/core-math.md)
-        self.fusion.add_base_rate(t, self.drives.geometry.yaw_rate(before.left_speed, before.right_speed))
         est = self.fusion.estimate()
         hand = est.position if est is not None else None
         skel = self._skeleton(t)
         trims_ok = [self.rules.press_trim(hand, skel) for _ in range(self.latest.trims)]
         self.latest.trims = 0
         out = self.rules.compute(hand, skel)
+        before = self.drives.status()
         cmd = self.controller.step(out.o_s, out.o_t, out.o_d, self._hold(out, before.ok))
         status = self.drives.cycle(t, cmd.v, cmd.omega)
         if status.fault is not None:

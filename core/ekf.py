@@ -19,9 +19,9 @@ Decisions on the paper's gaps:
   P -= K H P. Kept so the difference can be measured, not for use; it ignores the base rate (below).
 - The paper's base frame is inertial, but it is the robot's and turns with it: the gyro measures the hand's
   rotation in the world, the linkage the rotation relative to the base. The discrete mode takes the base's
-  own rate (odometry's yaw rate) and propagates in the turning frame (core/ekf_kernels.dynamics): exact
-  for a rigid rotation of base and hand; the base's linear acceleration is left out (its measured size:
-  docs/core-math.md).
+  own rate (core.fusion: the gyro minus the linkage's rate) and propagates in the turning frame
+  (core/ekf_kernels.dynamics): exact for a rigid rotation of base and hand; the base's linear acceleration
+  is left out (its measured size: docs/core-math.md).
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ class HandEkf:
     def predict(self, f: Sequence[float], w: Sequence[float], dt: float,
                 base_rate: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Propagate over dt (s) with specific force f (m/s^2) and angular rate w (rad/s), body frame, in a
-        base frame turning at base_rate (rad/s, base frame: the robot's own rotation, from odometry).
+        base frame turning at base_rate (rad/s, base frame: the robot's own rotation, from core.fusion).
         A step of dt <= 0 does nothing (the fusion front end orders samples by time)."""
         if dt <= 0.0:
             return

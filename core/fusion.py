@@ -10,9 +10,13 @@ A missing stream degrades the filter and is reported in `Health.mode`:
 - "prediction_only": no linkage, IMU dead reckoning for at most `max_coast` s, then no estimate (the
   filter restarts from the linkage when it returns);
 - "none": neither.
-A third, optional stream, the robot's own yaw rate from wheel odometry, enters the prediction: without it
-the filter treats the base frame as inertial, as the paper does, and a turn of the robot reads as a
-turn of the hand (measured: docs/core-math.md).
+The base frame is the robot's and turns with it: the gyro measures the hand's rotation in the world, the
+linkage its rotation relative to the base. The base's own rate enters the prediction (`base_rate`):
+- "linkage" (default): at each linkage sample, the gyro's rate in the base frame minus the linkage's
+  relative rate, R w_gyro - J_w qdot (all three axes; needs no wheel grip);
+- "odometry": the robot's yaw rate from wheel odometry (`add_base_rate`; wrong when a wheel slips);
+- "none": the base frame taken as inertial, as the paper does: a turn of the robot reads as a turn of the
+  hand. Measured: docs/core-math.md.
 """
 
 from __future__ import annotations
@@ -22,13 +26,15 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 from core.description import RobotDescription, wrap_pi
 from core.ekf import HandEkf, Mode
-from core.kinematics import Chain, body_velocity
+from core.kinematics import Chain, linkage_twist
 from core.rotations import Vec3, matrix_to_quat, quat_to_matrix
 
 IMU, ENCODERS, BASE = 0, 1, 2
+BaseRate = Literal["linkage", "odometry", "none"]
 
 
 @dataclass
@@ -63,7 +69,8 @@ class _Sample:
 class HandFusion:
     def __init__(self, desc: RobotDescription, mode: Mode = "discrete", *, reorder_window: float = 0.02,
                  imu_timeout: float = 0.05, encoder_timeout: float = 0.05, max_coast: float = 0.25,
-                 rate_window: float = 0.02, base_timeout: float = 0.1) -> None:
+                 rate_window: float = 0.02, base_timeout: float = 0.1,
+                 base_rate: BaseRate = "linkage") -> None:
         self.chain = Chain.from_linkage(desc.linkage)
         self.ekf = HandEkf(desc.ekf, desc.imu_rate_hz, mode)
         self.reorder_window = reorder_window
@@ -72,6 +79,7 @@ class HandFusion:
         self.max_coast = max_coast
         self.rate_window = rate_window
         self.base_timeout = base_timeout
+        self.base_rate = base_rate
         self.health = Health()
         self._heap: list[_Sample] = []
         self._pending: set[tuple[int, float]] = set()
@@ -80,6 +88,7 @@ class HandFusion:
         self._t = -math.inf  # the filter's time
         self._last = [-math.inf, -math.inf, -math.inf]  # last processed timestamp per stream
         self._base = (0.0, 0.0, 0.0)  # the base's own rate (rad/s, base frame), held
+        self._base_t = -math.inf  # when _base was measured
         self._imu: tuple[tuple[float, ...], tuple[float, ...]] | None = None
         self._joints: deque[tuple[float, tuple[float, ...]]] = deque()
         self.initialised = False
@@ -96,9 +105,9 @@ class HandFusion:
         self._add(ENCODERS, t, (tuple(map(float, angles)), ()))
 
     def add_base_rate(self, t: float, yaw_rate: float) -> None:
-        """The robot's own yaw rate (rad/s, about the base's z), from wheel odometry: the linkage measures
-        the hand relative to the base, the gyro in the world. Held until the next; none for `base_timeout`
-        s counts as a base at rest (the paper's assumption)."""
+        """The robot's own yaw rate (rad/s, about the base's z), from wheel odometry, used with
+        base_rate="odometry" (counted always). Held until the next; none for `base_timeout` s counts as a
+        base at rest (the paper's assumption)."""
         self._add(BASE, t, ((float(yaw_rate),), ()))
 
     def _add(self, stream: int, t: float, data: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
@@ -131,7 +140,8 @@ class HandFusion:
                 self._on_imu(s.t, s.data)
             elif s.stream == BASE:
                 self.health.base_samples += 1
-                self._base = (0.0, 0.0, s.data[0][0])
+                if self.base_rate == "odometry":
+                    self._base, self._base_t = (0.0, 0.0, s.data[0][0]), s.t
             else:
                 self._on_joints(s.t, s.data[0])
 
@@ -141,8 +151,7 @@ class HandFusion:
         rotation: the specific force then cancels gravity."""
         dt = t - self._t
         if imu is not None and dt <= self.imu_timeout:
-            base = self._base if self._t - self._last[BASE] <= self.base_timeout else (0.0, 0.0, 0.0)
-            self.ekf.predict(imu[0], imu[1], dt, base)
+            self.ekf.predict(imu[0], imu[1], dt, self.base_omega)
         else:  # the hand at rest relative to the base: no base rate either
             R = quat_to_matrix(self.ekf.quaternion)
             g = self.ekf.gz
@@ -170,19 +179,32 @@ class HandFusion:
     def _on_joints(self, t: float, q: tuple[float, ...]) -> None:
         self.health.encoder_samples += 1
         coasted_out = bool(self._joints) and t - self._joints[-1][0] > self.max_coast
-        pose, vb = body_velocity(self.chain, q, self._joint_rates(t, q))
+        pose, vb, w_rel = linkage_twist(self.chain, q, self._joint_rates(t, q))
         quat = matrix_to_quat(pose.R)
+        fresh = self._imu is not None and t - self._last[IMU] <= self.imu_timeout
+        if self.base_rate == "linkage" and fresh and self._imu is not None:
+            # the base's rate = the hand's in the world (gyro, to the base frame by the measured R) minus the
+            # hand's relative to the base; the gyro's bias cancels out of the attitude's propagation
+            R, w = pose.R, self._imu[1]
+            self._base = (R[0] * w[0] + R[1] * w[1] + R[2] * w[2] - w_rel[0],
+                          R[3] * w[0] + R[4] * w[1] + R[5] * w[2] - w_rel[1],
+                          R[6] * w[0] + R[7] * w[1] + R[8] * w[2] - w_rel[2])
+            self._base_t = t
         if not self.initialised or coasted_out:  # x_0 of eq. 10, again after a long loss of the linkage
             self.ekf.initialise(pose.p, quat, vb)
             self.initialised = True
             self._t = t
             return
-        fresh = self._imu is not None and t - self._last[IMU] <= self.imu_timeout
         self._predict_to(t, self._imu if fresh else None)  # holds the last IMU sample
         if self.ekf.update(pose.p, vb, quat) < 0.0:
             self.health.rejected_updates += 1
 
     # -- output ----------------------------------------------------------------------------------------
+    @property
+    def base_omega(self) -> Vec3:
+        """The base's own rate the prediction holds (rad/s, base frame; zero once older than base_timeout)."""
+        return self._base if self._t - self._base_t <= self.base_timeout else (0.0, 0.0, 0.0)
+
     def estimate(self) -> HandEstimate | None:
         """The latest hand estimate, or None before the first linkage sample or after `max_coast` without one.
         Freshness is judged against the newest sensor timestamp seen."""

@@ -123,14 +123,15 @@ def fk_batch(chain: Chain, q: ArrayLike) -> tuple[FloatArray, FloatArray]:
     return np.stack(p, -1), rot
 
 
-def body_velocity(chain: Chain, q: ArrayLike, qdot: ArrayLike) -> tuple[Pose, Vec3]:
-    """The pose and v_b of eq. 8: the handle's linear velocity in the base frame, J_v qdot, expressed in the
-    handle (body) frame, R^T J_v qdot."""
+def linkage_twist(chain: Chain, q: ArrayLike, qdot: ArrayLike) -> tuple[Pose, Vec3, Vec3]:
+    """The pose, v_b of eq. 8 (the handle's linear velocity relative to the base, J_v qdot, in the handle
+    frame: R^T J_v qdot) and the handle's angular velocity relative to the base, J_w qdot, in the base frame
+    (the gyro's rate in the base frame minus it is the base's own rate: core.fusion)."""
     pose, jac = fk_jacobian(chain, q)
-    v0, v1, v2 = (jac[:3] @ np.asarray(qdot, dtype=float)).tolist()
+    v0, v1, v2, w0, w1, w2 = (jac @ np.asarray(qdot, dtype=float)).tolist()
     R = pose.R
     return pose, (R[0] * v0 + R[3] * v1 + R[6] * v2, R[1] * v0 + R[4] * v1 + R[7] * v2,
-                  R[2] * v0 + R[5] * v1 + R[8] * v2)
+                  R[2] * v0 + R[5] * v1 + R[8] * v2), (w0, w1, w2)
 
 
 def pose_error(target: Pose, pose: Pose) -> FloatArray:

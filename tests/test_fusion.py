@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from core import description
 from core.ekf import GRAVITY
-from core.fusion import HandFusion
-from core.kinematics import Chain, fk
+from core.fusion import BaseRate, HandFusion
+from core.kinematics import Chain, fk, fk_jacobian
 from core.rotations import as_array, matrix_to_quat, quat_log, quat_mul
 
 DESC = description.load()
@@ -141,25 +141,48 @@ def test_an_imu_gap_is_not_integrated_over() -> None:
     assert error(HandFusion(DESC, imu_timeout=10.0)) > 0.05
 
 
-def test_the_robots_own_turn_from_odometry_is_taken_out_of_the_gyro() -> None:
+def test_the_robots_own_turn_is_taken_out_of_the_gyro() -> None:
     """The robot turns at 0.5 rad/s with the hand held still on the linkage: the gyro sees the turn, the
-    linkage does not. With the odometry's yaw rate (50 Hz) the estimate stays on the linkage's; without it,
-    or once the odometry stops (older than base_timeout: a base at rest), it turns with the robot."""
+    linkage does not. From the gyro minus the linkage's rate (the default) or from the odometry's yaw rate
+    (50 Hz) the estimate stays on the linkage's; with the base taken as inertial, or once the odometry
+    stops (older than base_timeout: a base at rest), it turns with the robot."""
     pose = fk(CHAIN, Q0)
     R, p = as_array(pose.R), np.array(pose.p)
     wb = np.array([0.0, 0.0, 0.5])
     imu = (R.T @ (np.cross(wb, np.cross(wb, p)) + np.array([0.0, 0.0, GRAVITY])), R.T @ wb)
     seq = [("enc", k / 250, (Q0,)) for k in range(500)] + [("imu", 0.002 + k / 100, imu) for k in range(200)]
 
-    def attitude_error(until: float) -> float:
+    def attitude_error(until: float, base_rate: BaseRate) -> float:
         odometry = [("odo", k / 50, (wb[2:],)) for k in range(100) if k / 50 < until]
-        f = HandFusion(DESC)
+        f = HandFusion(DESC, base_rate=base_rate)
         feed(f, sorted(seq + odometry, key=lambda s: s[1]))
         f.flush()
         q, qt = f.ekf.quaternion, matrix_to_quat(pose.R)
         assert f.health.base_samples == len(odometry)
         return float(np.linalg.norm(quat_log(quat_mul((qt[0], -qt[1], -qt[2], -qt[3]), q))))
 
-    assert attitude_error(math.inf) < 1e-3
-    assert attitude_error(0.0) > 0.1  # no odometry: the paper's inertial base
-    assert attitude_error(1.0) > 0.05  # odometry lost at 1 s
+    assert attitude_error(math.inf, "odometry") < 1e-3
+    assert attitude_error(0.0, "linkage") < 1e-3
+    assert attitude_error(math.inf, "none") > 0.1  # the paper's inertial base
+    assert attitude_error(0.0, "odometry") > 0.1
+    assert attitude_error(1.0, "odometry") > 0.05  # odometry lost at 1 s
+
+
+@given(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.0, 0.5))
+@settings(max_examples=20, deadline=None)
+def test_the_gyro_minus_the_linkage_is_the_bases_rate(wx: float, wy: float, wz: float, hand: float) -> None:
+    """Base turning at a constant (wx, wy, wz) rad/s while joint 1 swings at `hand` rad/s: the gyro (ideal)
+    measures R^T (w_B + J_w qdot); the fusion's base rate, from the quantisation-free linkage, is w_B."""
+    wb = np.array([wx, wy, wz])
+    rate = np.zeros(8)
+    rate[0] = hand
+    f = HandFusion(DESC)
+    for k in range(30):
+        t = k / 250
+        q = Q0 + rate * t
+        pose, jac = fk_jacobian(CHAIN, q)
+        R = as_array(pose.R)
+        f.add_imu(t, R.T @ [0.0, 0.0, GRAVITY], R.T @ (wb + jac[3:] @ rate))
+        f.add_joints(t, q)
+    f.flush()
+    assert np.allclose(f.base_omega, wb, atol=1e-9)

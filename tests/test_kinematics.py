@@ -13,7 +13,7 @@ from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
 from core import description
-from core.kinematics import Chain, Pose, fk, fk_batch, fk_jacobian, solve_ik
+from core.kinematics import Chain, Pose, fk, fk_batch, fk_jacobian, linkage_twist, solve_ik
 from core.rotations import as_array, euler_zyx, euler_zyx_matrix, matrix_to_quat, quat_to_matrix
 
 DESC = description.load()
@@ -125,6 +125,19 @@ def test_jacobian_matches_finite_differences(q: np.ndarray) -> None:
         assert np.allclose((np.array(plus.p) - minus.p) / (2 * h), J[:3, i], atol=1e-7)
         w = Rotation.from_matrix(as_array(plus.R) @ as_array(minus.R).T).as_rotvec() / (2 * h)
         assert np.allclose(w, J[3:, i], atol=1e-7)
+
+
+@given(joints, arrays(np.float64, 8, elements=st.floats(-2.0, 2.0)))
+@settings(max_examples=40, deadline=None)
+def test_linkage_twist_is_the_handles_motion_relative_to_the_base(q: np.ndarray, qdot: np.ndarray) -> None:
+    """Central differences of FK along qdot: v (base frame) = R v_b, and w from R(t+h) R(t-h)^T."""
+    pose, vb, w = linkage_twist(CHAIN, q, qdot)
+    assert pose == fk(CHAIN, q)
+    h = 1e-6
+    plus, minus = fk(CHAIN, q + h * qdot), fk(CHAIN, q - h * qdot)
+    assert np.allclose(as_array(pose.R) @ vb, (np.array(plus.p) - minus.p) / (2 * h), atol=1e-6)
+    fd = Rotation.from_matrix(as_array(plus.R) @ as_array(minus.R).T).as_rotvec() / (2 * h)
+    assert np.allclose(w, fd, atol=1e-6)
 
 
 @given(st.floats(-3.1, 3.1), st.floats(-1.5, 1.5), st.floats(-3.1, 3.1))

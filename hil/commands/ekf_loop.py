@@ -42,7 +42,7 @@ HEADER = ("variant", "jitter mm", "RMS mm", "att. deg", "turn RMS mm", "turn max
 
 def table(figs: dict[str, Figures]) -> list[str]:
     def row(cells: tuple[str, ...]) -> str:
-        return f"{cells[0]:<24}" + "".join(f"{c:>13}" for c in cells[1:])
+        return f"{cells[0]:<28}" + "".join(f"{c:>13}" for c in cells[1:])
 
     spans = ", ".join(f"{a:g}-{b:g} s" for a, b in STRAIGHT)
     lines = [f"straight ({spans}): jitter = RMS of the high-passed error; turn ({TURN[0]:g}-{TURN[1]:g} s)",

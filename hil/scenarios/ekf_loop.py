@@ -7,8 +7,9 @@ The world runs the walk (hil.scenarios.walk: the user follows, the robot is driv
   counts) and the driver's count -> angle (core.drivers.encoder_board.raw_angle);
 - the IMU truth through the MTi's error model (firmware_emulators.imu_model: noise, bias, scale, ADC);
 - the wheel speeds in the drives' velocity unit (core.drives.WheelGeometry), as DriveStatus has them.
-Variants: the linkage's FK alone, the EKF as the paper does it, the discrete EKF, and the discrete EKF
-fed the robot's yaw rate from the wheel speeds (HandFusion.add_base_rate), as core.app does.
+Variants: the linkage's FK alone, the EKF as the paper does it, the discrete EKF with the base taken as
+inertial, fed the robot's yaw rate from the wheel speeds (HandFusion.add_base_rate), and with the base's
+rate from the gyro minus the linkage's relative rate (the core's default).
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ TICK_HZ = 50.0  # the core's control rate: estimates are read there
 STRAIGHT = ((2.5, walk.ARC_START), (walk.ARC_START + walk.ARC_TIME + 1.0, DURATION))  # at speed, no arc
 TURN = (walk.ARC_START, walk.ARC_START + walk.ARC_TIME)
 HIGH_PASS = 0.2  # s: jitter is the error minus its centred moving average over this window (above ~5 Hz)
-VARIANTS = ("linkage FK", "EKF paper", "EKF discrete", "EKF discrete + odometry")
+VARIANTS = ("linkage FK", "EKF paper", "EKF discrete", "EKF discrete + odometry",
+            "EKF discrete + gyro-linkage")
 IMU, ENCODERS, ODOMETRY = 0, 1, 2
 
 
@@ -128,8 +130,10 @@ def _errors(rec: Recording, times: list[float], pos: list[tuple[float, ...]],
 def replay(desc: RobotDescription, rec: Recording) -> dict[str, Trace]:
     """The recording through the core's fusion, every variant on the same samples, read at TICK_HZ."""
     chain = Chain.from_linkage(desc.linkage)
-    fusions = {"EKF paper": HandFusion(desc, "paper"), "EKF discrete": HandFusion(desc),
-               "EKF discrete + odometry": HandFusion(desc)}
+    fusions = {"EKF paper": HandFusion(desc, "paper", base_rate="none"),
+               "EKF discrete": HandFusion(desc, base_rate="none"),
+               "EKF discrete + odometry": HandFusion(desc, base_rate="odometry"),
+               "EKF discrete + gyro-linkage": HandFusion(desc, base_rate="linkage")}
     est: dict[str, tuple[list[float], list[tuple[float, ...]], list[tuple[float, ...]]]] = {
         v: ([], [], []) for v in VARIANTS}
     latest: tuple[float, tuple[float, ...]] | None = None
@@ -149,13 +153,13 @@ def replay(desc: RobotDescription, rec: Recording) -> dict[str, Trace]:
                 ts.append(latest[0])
                 ps.append(pose.p)
                 qs.append(matrix_to_quat(pose.R))
-        for name, fusion in fusions.items():
+        for fusion in fusions.values():
             if kind == ENCODERS:
                 fusion.add_joints(t, data)
             elif kind == IMU:
                 fusion.add_imu(t, data[:3], data[3:])
-            elif name == "EKF discrete + odometry":
-                fusion.add_base_rate(t, data[0])
+            else:
+                fusion.add_base_rate(t, data[0])  # used by base_rate="odometry" only
         if kind == ENCODERS:
             latest = (t, data)
     return {name: _errors(rec, *est[name]) for name in VARIANTS}
