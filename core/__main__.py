@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import logging
+import os
 import signal
 import sys
 import threading
@@ -66,5 +67,19 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
+def _exit(code: int) -> None:
+    """Exit without running C libraries' teardown: libOpenNI2's static destructors crash now and then
+    (SIGSEGV after Python's own finalisation; measured in 2 of 3 exits after 4 s runs) when its device
+    threads are still unwinding. Everything the core owns has been stopped, closed and flushed by now."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def run() -> None:
+    """The console script `lead-core`."""
+    _exit(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

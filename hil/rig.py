@@ -240,7 +240,7 @@ class Rig:
     def next_event_time(self) -> float:
         """The next physics step or serial device event (control-cycle boundaries are the loop's)."""
         due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
-        return min(self.world.t + self.world.dt, *due)
+        return min([self.world.t + self.world.dt, *due])
 
     def event(self, t: float) -> int:
         """Everything due at t (the clock stands at t): a physics step if one is due, the serial devices,

@@ -27,7 +27,9 @@ class Scene2D:
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 t = (p0[None, :, 0] * e[None, :, 1] - p0[None, :, 1] * e[None, :, 0]) / den
                 s = (p0[None, :, 0] * d[:, None, 1] - p0[None, :, 1] * d[:, None, 0]) / den
-            hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= 0) & (s <= 1)
+            # a ray through a wall's end (a room's corner) rounds to just outside both walls: the ends
+            # count with a tolerance (hypothesis found (0.609375, 0.609375) at 225 deg)
+            hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9)
             best = np.minimum(best, np.where(hit, t, np.inf).min(axis=1))
         if len(self.cylinders):
             c = self.cylinders[:, :2] - (x, y)

@@ -106,7 +106,8 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
     assert len(run) == 150
     check_grid(run)
     assert all(enabled(c) for c in run)
-    assert not any(s["lost"] for c in run for s in c["streams"].values())
+    lost = sorted({n for c in run for n, s in c["streams"].items() if s["lost"]})
+    assert not lost, lost
     last = run[-1]
     assert last["hand"] is not None and last["ekf"]["health"]["mode"] == "fused"
     assert len(last["ekf"]["P_diag"]) == 10

@@ -219,8 +219,9 @@ def test_a_missing_device_is_named(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_lead_hil_run_walk_writes_the_recording(tmp_path: Path) -> None:
-    done = subprocess.run(lead_hil("run", "walk", "--seed", "2", "--duration", "1", "--out", str(tmp_path)),
-                          capture_output=True, text=True, timeout=120, env=project_env())
+    # the rig alone (the scripted master drives); tests/test_lockstep_core.py runs it with the core
+    argv = lead_hil("run", "walk", "--no-core", "--seed", "2", "--duration", "1", "--out", str(tmp_path))
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=project_env())
     assert done.returncode == 0, done.stderr
     mcap = tmp_path / "walk-seed2.mcap"
     assert f"wrote {mcap}" in done.stdout

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from core.protocols import scip2
@@ -128,6 +128,7 @@ def test_truth_must_have_one_range_per_step() -> None:
     assert UTM_30LX.period == 0.025
 
 
+@example(x=0.609375, y=0.609375, h=math.pi)  # a ray straight into a corner
 @given(x=st.floats(0.5, 4.5), y=st.floats(0.5, 5.5), h=st.floats(-math.pi, math.pi))
 def test_scene_ranges_end_on_a_surface(x: float, y: float, h: float) -> None:
     scene = paper_arena()

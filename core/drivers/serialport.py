@@ -48,7 +48,7 @@ def read_ready(port: SerialLike, limit: int) -> bytes:
     much it holds, and a read of more would hold what came until the timeout. pyserial's socket://
     port only says whether it holds anything, so there a read of `limit` waits out its timeout."""
     if isinstance(port, serial.Serial) and port.is_open:  # a closed one raises in read, as it should
-        return port.read(min(limit, max(1, port.in_waiting)))
+        return bytes(port.read(min(limit, max(1, port.in_waiting))))
     return port.read(limit)
 
 
