@@ -34,7 +34,7 @@ def _topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
 
 
 @pytest.mark.xfail(strict=False, reason="known defect: the core's process ends with SIGSEGV in about half "
-                   "of these runs, after its `stopped` event, with no Python stack (in libOpenNI2's teardown?)")
+                   "of these runs, after its `stopped` event, with no Python stack (libOpenNI2 teardown?)")
 def test_the_core_stops_cleanly_at_the_end_of_a_run(tmp_path: Path) -> None:
     argv = lead_hil("run", "walk", "--duration", "0.5", "--out", str(tmp_path))
     done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=project_env())
