@@ -3,7 +3,12 @@
 1. Lockstep: the real-time factor (world seconds per wall second) and each part's share of the wall
    time (physics, depth, laser, emulators, hub, recorder, ...; hil.profile, exclusive times).
 2. Real time: the MTi's period as a host process sees it (wall time of each MTData message's arrival
-   at the pty's other end, first second of measurement skipped): median, p99 of |period - 10 ms|, max.
+   at the pty's other end, first second of measurement skipped): median period, p50/p90/p99/max of
+   |period - 10 ms|. For the rig with its delivery (the loop `lead` ahead, hil.delivery's writer thread
+   sending each emission at its device time), the old way (no lead, the loop sleeps to each event and
+   writes when it gets there), the MTi alone under hil.realtime; each with the host an ordinary process
+   and under SCHED_FIFO (the host's own wake-ups are part of what it sees); and the bare 10 ms wake-up
+   loops (bench_wakeup.py).
 The machine is shared: quote the figures with its load (printed).
 """
 
@@ -23,10 +28,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.bench_wakeup import waker
 from firmware_emulators.imu_model import AT_REST
 from firmware_emulators.mti import MtiEmulator
 from hil import rigfile
-from hil.clock import RealtimeClock
 from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
 from hil.rig import Rig, RunReport
@@ -39,6 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 HOST = """
 import json, os, select, sys, termios, time, tty
 from core.protocols.xbus import XbusDecoder
+if sys.argv[3] == "fifo":
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
 fd = os.open(sys.argv[1], os.O_RDWR | os.O_NOCTTY)
 tty.setraw(fd)
 dec, stamps, end = XbusDecoder(), [], time.monotonic() + float(sys.argv[2])
@@ -50,29 +57,40 @@ print(json.dumps(stamps))
 """
 
 
-def run(realtime: bool, duration: float) -> tuple[Rig, RunReport, float, list[float]]:
+def run(realtime: bool, duration: float, *, delivered: bool = True,
+        host: str = "") -> tuple[Rig, RunReport, float, list[float], list[float], int]:
+    """One run: the rig, its report, wall time, the host's arrival stamps, the writers' lateness (s) and
+    how many emissions reached them after their time."""
     spec = rigfile.load(duration=duration, realtime=realtime)
     work = Path(tempfile.mkdtemp(prefix="bench-rig-"))
     rig = Rig(spec, SCENARIO, work, work / "run.mcap")
     try:
-        host = None
-        if realtime:
-            host = mti_host(rig.ports()["mti"], duration + 2)
+        if not delivered:
+            for d in rig.deliveries:
+                d.close()
+            rig.deliveries, rig.clock.lead = [], 0.0  # as before hil.delivery: the loop sleeps to each
+            for link in rig.links:                     # event and writes when it gets there
+                link.send = None
+        proc = None
+        if host:
+            proc = mti_host(rig.ports()["mti"], duration + 2, host)
             time.sleep(1.0)  # the host has opened the pty
         hosts = start_streams(rig.ports())
         t0 = time.perf_counter()
         report = rig.run()
         wall = time.perf_counter() - t0
+        writers = [x for dl in rig.deliveries for x in dl.lateness]
+        handed_late = sum(dl.handed_late for dl in rig.deliveries)
         hosts.close()
-        stamps = json.loads(host.communicate(timeout=duration + 30)[0]) if host is not None else []
+        stamps = json.loads(proc.communicate(timeout=duration + 30)[0]) if proc is not None else []
     finally:
         rig.close()
-    return rig, report, wall, stamps
+    return rig, report, wall, stamps, writers, handed_late
 
 
-def mti_host(path: str, seconds: float) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-c", HOST, path, str(seconds)], stdout=subprocess.PIPE,
-                            text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+def mti_host(path: str, seconds: float, priority: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-c", HOST, path, str(seconds), priority],
+                            stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
 def jitter(stamps: list[float]) -> str:
@@ -84,10 +102,10 @@ def jitter(stamps: list[float]) -> str:
             f"max {err.max():.3f} ms over {len(period)} periods")
 
 
-def baseline(duration: float) -> list[float]:
-    """The MTi alone on a pty, paced by hil.realtime (as `lead-hil emulate mti`): the machine's floor."""
+def alone(duration: float, host: str) -> list[float]:
+    """The MTi alone on a pty, paced by hil.realtime (as `lead-hil emulate mti`)."""
     with PtyPort() as port:
-        host = mti_host(port.slave_path, duration + 1)
+        proc = mti_host(port.slave_path, duration + 1, host)
         stop = threading.Event()
         runner = threading.Thread(target=run_serial_realtime,
                                   args=(MtiEmulator(), port, lambda t: AT_REST, stop), daemon=True)
@@ -95,16 +113,15 @@ def baseline(duration: float) -> list[float]:
         time.sleep(duration)
         stop.set()
         runner.join()
-        return list(json.loads(host.communicate(timeout=30)[0]))
+        return list(json.loads(proc.communicate(timeout=30)[0]))
 
 
-def sleep_floor(duration: float) -> str:
-    """A bare loop waking every 10 ms as the rig's clock waits (sleep, then spin): the machine's floor."""
-    clock = RealtimeClock()
-    late = []
-    for k in range(1, round(duration / 0.01)):
-        clock.advance(k * 0.01)
-        late.append(clock.lateness())
+def bare(duration: float, fifo: bool) -> str:
+    """A bare loop waking every 10 ms (bench_wakeup.py): ordinary sleep, or FIFO sleep and spin."""
+    late: list[float] = []
+    t = threading.Thread(target=waker, args=(fifo, fifo, duration, late))
+    t.start()
+    t.join()
     d = np.array(late) * 1e3
     return (f"lateness p50 {np.median(d):.3f} ms, p90 {np.percentile(d, 90):.3f} ms, "
             f"p99 {np.percentile(d, 99):.3f} ms, max {d.max():.3f} ms")
@@ -116,19 +133,29 @@ def main() -> None:
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     run(False, 1.0)  # warm-up: numba's compiled kernels loaded from the cache
-    rig, _, wall, _ = run(False, args.duration)
+    rig, _, wall, _, _, _ = run(False, args.duration)
     print(f"lockstep, {args.duration:.0f} s of world time, depth 320x240: {wall:.2f} s wall, "
           f"real-time factor {args.duration / wall:.2f}")
     for part, share in rig.profile.shares().items():
         per_s = rig.profile.seconds[part] / args.duration * 1e3
         print(f"  {part:18s} {share * 100:5.1f} %  ({per_s:6.1f} ms per world second)")
-    _, report, _, stamps = run(True, args.duration)
-    print(f"real time, {args.duration:.0f} s: the loop fell at most {report.max_lateness * 1e3:.2f} ms "
-          "behind the wall clock")
-    print(f"  MTi period at the host, the rig:          {jitter(stamps)} (target p99 <= 0.5 ms)")
-    print(f"  MTi period at the host, the MTi alone:    {jitter(baseline(args.duration))} "
-          "(hil.realtime, as `lead-hil emulate mti`)")
-    print(f"  a bare 10 ms wake-up loop (RealtimeClock): {sleep_floor(args.duration)}")
+    d = args.duration
+    print(f"real time, {d:.0f} s each (MTi period at the host; target: jitter p99 <= 0.5 ms); "
+          f"load average {os.getloadavg()[0]:.2f}")
+    for host in ("ordinary", "fifo"):
+        rig, report, _, stamps, writers, handed_late = run(True, d, host=host)
+        w = np.array(writers) * 1e3
+        print(f"  rig, delivered (lead {rig.spec.lead * 1e3:.0f} ms), {host} host: {jitter(stamps)}; "
+              f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock; the "
+              f"writers' lateness p50 {np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
+              f"{handed_late} of {len(w)} emissions handed to them after their time")
+        _, report, _, stamps, _, _ = run(True, d, delivered=False, host=host)
+        print(f"  rig, old way (no lead, the loop writes), {host} host: {jitter(stamps)}; "
+              f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind")
+        print(f"  MTi alone (hil.realtime, delivered), {host} host: {jitter(alone(d, host))}")
+    print(f"  bare 10 ms loop, ordinary sleep:   {bare(d, False)}")
+    print(f"  bare 10 ms loop, FIFO sleep+spin:  {bare(d, True)}")
+    print(f"load average {os.getloadavg()[0]:.2f} after")
 
 
 if __name__ == "__main__":

@@ -2,16 +2,15 @@
 reads time from it; only the rig advances it.
 
 - `LockstepClock`: time is whatever the rig last set; advancing never waits.
-- `RealtimeClock`: the same, but `advance(t)` first waits until the wall clock reaches t (sleeping, then
-  spinning the last fraction of a millisecond: a sleep alone overshoots by up to a scheduler tick).
+- `RealtimeClock`: the same, but `advance(t)` first waits until the wall clock reaches t - lead: the loop
+  runs `lead` ahead, and a writer thread (hil.delivery) puts each emission on its port at `wall(t)` of
+  its own device time, so the loop's pace needs no precision and a slow step does not delay a write.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-
-SPIN = 0.0003  # s before a deadline when the wait stops sleeping and spins
 
 
 class LockstepClock:
@@ -42,8 +41,9 @@ class LockstepClock:
 class RealtimeClock(LockstepClock):
     realtime = True
 
-    def __init__(self) -> None:
+    def __init__(self, lead: float = 0.0) -> None:
         super().__init__()
+        self.lead = lead
         self._wall0 = time.monotonic()  # the pacing itself is the wall clock's only use
 
     def start(self) -> None:
@@ -51,14 +51,15 @@ class RealtimeClock(LockstepClock):
         self._wall0 = time.monotonic() - self.now()
 
     def advance(self, t: float) -> None:
-        deadline = self._wall0 + t
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                break
-            if left > SPIN:
-                time.sleep(left - SPIN)
+        left = self.wall(t) - self.lead - time.monotonic()
+        if left > 0:
+            time.sleep(left)
         super().advance(t)
 
+    def wall(self, t: float) -> float:
+        """The time.monotonic() at which rig time t is due."""
+        return self._wall0 + t
+
     def lateness(self) -> float:
-        return max(0.0, time.monotonic() - self._wall0 - self.now())
+        """How far behind the wall clock (not the lead) the loop is: then its emissions leave late."""
+        return max(0.0, time.monotonic() - self.wall(self.now()))

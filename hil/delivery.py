@@ -55,6 +55,7 @@ class Delivery:
                  keep: int = 100_000) -> None:
         self.name, self.spin, self.priority = name, spin, priority
         self.lateness: deque[float] = deque(maxlen=keep)  # s each write left after its deadline
+        self.handed_late = 0  # submitted when its deadline had passed (the loop fell behind its lead)
         self.fifo = False  # the writer runs under SCHED_FIFO
         self._heap: list[tuple[float, int, Callable[[bytes], object], bytes]] = []
         self._seq = itertools.count()
@@ -71,6 +72,8 @@ class Delivery:
 
     def submit(self, deadline: float, write: Callable[[bytes], object], data: bytes) -> None:
         self._raise()
+        if deadline < time.monotonic():
+            self.handed_late += 1
         with self._wake:
             head = self._heap[0][0] if self._heap else None
             heapq.heappush(self._heap, (deadline, next(self._seq), write, data))

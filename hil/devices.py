@@ -2,7 +2,9 @@
 
 A pair never reads a clock: `poll(t)` takes what the host sent by rig time t, `step(t)` hands the
 emulator that and returns its emissions (stamped with their own device time); the rig writes them in
-time order across all devices (`write`), and the recorder gets each chunk at its device time.
+time order across all devices (`write`), and the recorder gets each chunk at its device time. In real
+time `on_time` hands the port writes to writer threads (hil.delivery) that send each chunk at the wall
+time of its device time; what is recorded, and when, does not change.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from firmware_emulators.kinect_wire import decode_frame
 from firmware_emulators.serial_device import Emission, SerialDevice
 from firmware_emulators.utm30lx import Utm30lx
 from hil.canhub import LocalNode
+from hil.clock import RealtimeClock
+from hil.delivery import Delivery
 from hil.recorder import Recorder
 from hil.truth_adapters import drive_loads, kinect
 
@@ -44,6 +48,7 @@ class SerialLink:
     where: str  # what the core opens: a pty path, socket://host:port, a socket path
     rx: bytes = b""
     bytes_out: int = 0
+    send: Callable[[Emission], object] | None = None  # real time: to a writer thread (default: at once)
 
     def poll(self, t: float) -> None:
         data = self.port.read()
@@ -62,9 +67,15 @@ class SerialLink:
         return self.device.step(t, rx)
 
     def write(self, e: Emission) -> None:
-        self.port.write(e.data)
-        self.bytes_out += len(e.data)
+        self._send(e)
         self.recorder.serial(e.t, self.name, "device_to_host", e.data)
+
+    def _send(self, e: Emission) -> None:
+        if self.send is None:
+            self.port.write(e.data)
+        else:
+            self.send(e)
+        self.bytes_out += len(e.data)
 
 
 @dataclass
@@ -84,8 +95,7 @@ class KinectLink(SerialLink):
         return emu.step(t, rx)  # a new mode's first frame is due a tick later
 
     def write(self, e: Emission) -> None:
-        self.port.write(e.data)
-        self.bytes_out += len(e.data)
+        self._send(e)
         frame = decode_frame(e.data)
         self.recorder.depth(e.t, "/kinect/depth", "kinect", np.asarray(frame.depth_mm))
 
@@ -134,10 +144,29 @@ class DriveNode:
         return self.drive.truth().torque
 
 
+def on_time(links: list[SerialLink], clock: RealtimeClock) -> list[Delivery]:
+    """Real time: each link's writes go to a writer thread that sends them at `clock.wall(e.t)`. The
+    Kinect has its own (a frame's send blocks until the host has taken it; no serial line waits on it)."""
+    threads: dict[bool, Delivery] = {}
+    for link in links:
+        kinect = isinstance(link, KinectLink)
+        if kinect not in threads:
+            threads[kinect] = Delivery("kinect" if kinect else "serial lines")
+        link.send = _sender(threads[kinect], clock, link.port.write)
+    return list(threads.values())
+
+
+def _sender(delivery: Delivery, clock: RealtimeClock,
+            write: Callable[[bytes], object]) -> Callable[[Emission], None]:
+    def send(e: Emission) -> None:
+        delivery.submit(clock.wall(e.t), write, e.data)
+    return send
+
+
 def drive_inputs(wheels: Any) -> tuple[tuple[float, float], tuple[float, float]]:
     """(speed, load) for the left and the right drive, each in its own motor's sign."""
     left_load, right_load = drive_loads(wheels)
     return (wheels.left.speed, left_load), (-wheels.right.speed, right_load)
 
 
-__all__ = ["DriveNode", "KinectLink", "LaserLink", "SerialLink", "drive_inputs"]
+__all__ = ["DriveNode", "KinectLink", "LaserLink", "SerialLink", "drive_inputs", "on_time"]

@@ -1,5 +1,7 @@
 """Real-time runners for benches, paced by the wall clock: a serial emulator on a byte transport, CAN
-emulators on a python-can bus."""
+emulators on a python-can bus. The serial runner works as the rig does in real time: it steps the
+device `lead` ahead of the wall clock and a writer thread (hil.delivery) sends each emission at its
+own device time."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import can
 
 from firmware_emulators.can_device import CanDevice, CanFrame
 from firmware_emulators.serial_device import SerialDevice
+from hil.delivery import LEAD, Delivery
 
 MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
 
@@ -30,33 +33,40 @@ def run_serial_realtime(
     stop: threading.Event,
     *,
     max_wait: float = 0.002,
+    lead: float = LEAD,
     clock: Callable[[], float] = time.monotonic,
 ) -> None:
     """Step `device` in wall time until `stop` is set: host bytes in, emissions out at their due time.
 
-    `truth(t)` gives the scripted physical state at harness time t (seconds since start). The wait is
-    bounded by `max_wait` so answers to commands go out within that of the command's arrival.
+    `truth(t)` gives the scripted physical state at harness time t (seconds since start). The device is
+    stepped `lead` ahead of `clock`, so a host's bytes are answered `lead` after they arrive (plus at most
+    `max_wait`); emissions leave at time.monotonic() of their device time, written by a Delivery.
     """
     t0 = clock()
-    while not stop.is_set():
-        now = clock() - t0
-        due = device.next_event()
-        wait = max_wait if due is None else min(max_wait, max(0.0, due - now))
-        ready, _, _ = select.select([transport.fileno()], [], [], wait)
-        rx = transport.read() if ready else b""
-        now = clock() - t0
-        # When the runner was late (a loaded machine), step through the events it missed with the truth
-        # of their own time, so a late sample is late on the wire but not wrong.
-        for _ in range(MAX_CATCH_UP):
+    epoch = time.monotonic()  # device time 0 on the writer's clock (`clock` may be a test's)
+    delivery = Delivery(f"{type(device).__name__} writer")
+    try:
+        while not stop.is_set():
+            now = clock() - t0
             due = device.next_event()
-            if due is None or due >= now:
-                break
-            device.set_truth(truth(due))
-            for emission in device.step(due, b""):
-                transport.write(emission.data)
-        device.set_truth(truth(now))
-        for emission in device.step(now, rx):
-            transport.write(emission.data)
+            wait = max_wait if due is None else min(max_wait, max(0.0, due - lead - now))
+            ready, _, _ = select.select([transport.fileno()], [], [], wait)
+            rx = transport.read() if ready else b""
+            ahead = clock() - t0 + lead
+            # When the runner was late (a loaded machine), step through the events it missed with the
+            # truth of their own time, so a late sample is late on the wire but not wrong.
+            for _ in range(MAX_CATCH_UP):
+                due = device.next_event()
+                if due is None or due >= ahead:
+                    break
+                device.set_truth(truth(due))
+                for emission in device.step(due, b""):
+                    delivery.submit(epoch + emission.t, transport.write, emission.data)
+            device.set_truth(truth(ahead))
+            for emission in device.step(ahead, rx):
+                delivery.submit(epoch + emission.t, transport.write, emission.data)
+    finally:
+        delivery.close()
 
 
 def run_can_realtime(

@@ -32,7 +32,8 @@ from hil.bus_listener import BusListener
 from hil.canhub import BusFrame, CanHub, Fate, bus_config
 from hil.clock import LockstepClock, RealtimeClock
 from hil.cycle_wait import CycleWait
-from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs
+from hil.delivery import Delivery
+from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs, on_time
 from hil.profile import Profile
 from hil.pty import PtyPort
 from hil.recorder import Recorder
@@ -112,7 +113,7 @@ class Rig:
         self.spec, self.scenario, self.workdir = spec, scenario, workdir
         self.desc = description.load()
         self.profile = Profile()
-        self.clock = RealtimeClock() if spec.realtime else LockstepClock()
+        self.clock = RealtimeClock(spec.lead) if spec.realtime else LockstepClock()
         mcap.parent.mkdir(parents=True, exist_ok=True)
         self.mcap = mcap
         self.recorder = TimedRecorder(mcap, self.profile, chunk_size=spec.chunk_size)
@@ -125,11 +126,14 @@ class Rig:
         self.master: ScriptedMaster | None = None
         self.cycle_wait: CycleWait | None = None
         self.listener: BusListener | None = None  # a real bus, recorded
+        self.deliveries: list[Delivery] = []  # real time: the writer threads (hil.delivery)
         self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
         self._next_truth = 0.0  # world truth is recorded at the control rate
         self._next_cycle = 1  # the next control-cycle boundary (core wait)
         try:
             self._build()
+            if isinstance(self.clock, RealtimeClock):
+                self.deliveries = on_time(self.links, self.clock)
         except BaseException:
             self.close()
             raise
@@ -249,6 +253,8 @@ class Rig:
                 if t >= self._next_truth - 1e-9:
                     self._record_truth(t)
                     self._next_truth += self.period
+        for d in self.deliveries:
+            d.flush()  # every emission up to the end is on its port, at its time
         report.duration = world.t
         report.bytes_out = {link.name: link.bytes_out for link in self.links}
         report.tx_dropped = {link.name: int(getattr(link.port, "tx_dropped", 0)) for link in self.links}
@@ -311,6 +317,9 @@ class Rig:
         if self.listener is not None:
             self.listener.close()
             self.listener = None
+        for d in self.deliveries:
+            d.close()
+        self.deliveries = []
         for link in self.links:
             link.port.close()
         self.links = []

@@ -13,6 +13,7 @@ from typing import Any
 from core.config import Section
 from firmware_emulators.mti import MODELS
 from hil.bus_listener import SHARED
+from hil.delivery import LEAD
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
 SERIAL_DEVICES = ("mti", "encoders", "laser", "stargazer")
@@ -40,6 +41,7 @@ class RigSpec:
     pace: float
     duration: float
     realtime: bool
+    lead: float  # real time: s the loop runs ahead of the wall clock (hil.delivery writes on time)
     wait_for_core: bool
     core_timeout: float
     out: Path
@@ -108,6 +110,7 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         pace=world.number("pace", 0.6, min=0.0, max=1.6),
         duration=file_duration if duration is None else duration,
         realtime=file_realtime if realtime is None else realtime,
+        lead=clock.number("lead", LEAD, min=0.0, max=1.0),
         wait_for_core=clock.flag("wait_for_core", False),
         core_timeout=clock.number("core_timeout", 2.0, min=0.0),
         out=Path(file_out if out is None else out),

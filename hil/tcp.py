@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import socket
+import threading
 
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 
@@ -28,6 +29,7 @@ class TcpPort:
         self.max_pending = max_pending
         self.tx_dropped = 0
         self.connections = 0
+        self._lock = threading.Lock()  # in real time the rig reads and its writer thread writes
 
     @property
     def address(self) -> tuple[str, int]:
@@ -60,6 +62,10 @@ class TcpPort:
 
     def read(self, limit: int = 65536) -> bytes:
         """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
+        with self._lock:
+            return self._read(limit)
+
+    def _read(self, limit: int) -> bytes:
         if self._client is None:
             self._accept()
             return b""
@@ -75,6 +81,10 @@ class TcpPort:
         return data
 
     def write(self, data: bytes) -> int:
+        with self._lock:
+            return self._write(data)
+
+    def _write(self, data: bytes) -> int:
         if self._client is None:
             self._accept()
         if self._client is None:
@@ -99,7 +109,8 @@ class TcpPort:
         del self._pending[:n]
 
     def close(self) -> None:
-        self._hang_up()
+        with self._lock:
+            self._hang_up()
         with contextlib.suppress(OSError):
             self._listener.close()
 

@@ -10,6 +10,7 @@ import contextlib
 import os
 import socket
 import struct
+import threading
 from pathlib import Path
 
 
@@ -26,6 +27,7 @@ class UnixSocketServer:
         self._send_timeout = send_timeout
         self.tx_dropped = 0  # bytes written while no host was connected, or that a host did not take
         self.connections = 0
+        self._lock = threading.Lock()  # in real time the rig reads and its writer thread writes
 
     @property
     def connected(self) -> bool:
@@ -53,6 +55,10 @@ class UnixSocketServer:
 
     def read(self, limit: int = 65536) -> bytes:
         """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
+        with self._lock:
+            return self._read(limit)
+
+    def _read(self, limit: int) -> bytes:
         self._accept()
         if self._client is None:
             return b""
@@ -69,6 +75,10 @@ class UnixSocketServer:
 
     def write(self, data: bytes) -> int:
         """Send all of `data` to the host (a frame is all or nothing); without a host it is lost."""
+        with self._lock:
+            return self._write(data)
+
+    def _write(self, data: bytes) -> int:
         self._accept()
         if self._client is None:
             self.tx_dropped += len(data)
@@ -83,10 +93,11 @@ class UnixSocketServer:
         return len(data)
 
     def close(self) -> None:
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        self._listener.close()
+        with self._lock:
+            if self._client is not None:
+                self._client.close()
+                self._client = None
+            self._listener.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
 
