@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from test_rig import MIXED
 
 from conftest import project_env
 from hil import rigfile
@@ -22,7 +23,6 @@ from hil.delivery import Delivery
 from hil.pty import PtyPort
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
-from test_rig import MIXED
 
 # A host: reads a pty until the other side closes it (at most 60 s) and prints every read as
 # [time.monotonic(), hex].
