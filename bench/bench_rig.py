@@ -15,6 +15,7 @@ The machine is shared: quote the figures with its load (printed).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import subprocess
@@ -45,7 +46,10 @@ HOST = """
 import json, os, select, sys, termios, time, tty
 from core.protocols.xbus import XbusDecoder
 if sys.argv[3] == "fifo":
-    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except OSError as exc:
+        print(f"host: SCHED_FIFO refused ({exc}); reading at ordinary priority", file=sys.stderr)
 fd = os.open(sys.argv[1], os.O_RDWR | os.O_NOCTTY)
 tty.setraw(fd)
 dec, stamps, end = XbusDecoder(), [], time.monotonic() + float(sys.argv[2])
@@ -57,11 +61,13 @@ print(json.dumps(stamps))
 """
 
 
-def run(realtime: bool, duration: float, *, delivered: bool = True,
+def run(realtime: bool, duration: float, *, delivered: bool = True, lead: float | None = None,
         host: str = "") -> tuple[Rig, RunReport, float, list[float], list[float], int]:
     """One run: the rig, its report, wall time, the host's arrival stamps, the writers' lateness (s) and
     how many emissions reached them after their time."""
     spec = rigfile.load(duration=duration, realtime=realtime)
+    if lead is not None:
+        spec = dataclasses.replace(spec, lead=lead)
     work = Path(tempfile.mkdtemp(prefix="bench-rig-"))
     rig = Rig(spec, SCENARIO, work, work / "run.mcap")
     try:
@@ -130,6 +136,8 @@ def bare(duration: float, fifo: bool) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--duration", type=float, default=10.0, help="s of world time per run")
+    ap.add_argument("--leads", default="", help="real time: leads (s, comma-separated) to run the rig with "
+                                                "besides the rig file's")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     run(False, 1.0)  # warm-up: numba's compiled kernels loaded from the cache
@@ -142,13 +150,15 @@ def main() -> None:
     d = args.duration
     print(f"real time, {d:.0f} s each (MTi period at the host; target: jitter p99 <= 0.5 ms); "
           f"load average {os.getloadavg()[0]:.2f}")
+    leads = [None, *(float(x) for x in args.leads.split(",") if x)]
     for host in ("ordinary", "fifo"):
-        rig, report, _, stamps, writers, handed_late = run(True, d, host=host)
-        w = np.array(writers) * 1e3
-        print(f"  rig, delivered (lead {rig.spec.lead * 1e3:.0f} ms), {host} host: {jitter(stamps)}; "
-              f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock; the "
-              f"writers' lateness p50 {np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
-              f"{handed_late} of {len(w)} emissions handed to them after their time")
+        for lead in leads:
+            rig, report, _, stamps, writers, handed_late = run(True, d, lead=lead, host=host)
+            w = np.array(writers) * 1e3
+            print(f"  rig, delivered (lead {rig.spec.lead * 1e3:.0f} ms), {host} host: {jitter(stamps)}; "
+                  f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock; the "
+                  f"writers' lateness p50 {np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
+                  f"{handed_late} of {len(w)} emissions handed to them after their time")
         _, report, _, stamps, _, _ = run(True, d, delivered=False, host=host)
         print(f"  rig, old way (no lead, the loop writes), {host} host: {jitter(stamps)}; "
               f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind")

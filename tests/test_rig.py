@@ -195,6 +195,7 @@ def test_a_host_process_reads_a_correct_stream_from_a_mixed_rig(tmp_path: Path) 
     ("devices.drives", {"mode": "real", "can": {"channel": "can0"}}, "devices.drives.can.interface"),
     ("devices.sonar", {"mode": "real"}, "devices.sonar"),
     ("clock", {"mode": "fast"}, "clock.mode"),
+    ("clock", {"mode": "realtime", "lead": -0.005}, "clock.lead"),
     ("recorder", {"chunk_size": 10}, "recorder.chunk_size"),
 ])
 def test_rig_file_errors_name_the_file_and_the_key(tmp_path: Path, table: str, values: dict,
