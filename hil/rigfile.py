@@ -13,6 +13,7 @@ from typing import Any
 from core.config import Section
 from firmware_emulators.mti import MODELS
 from hil.bus_listener import SHARED
+from hil.delivery import LEAD
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
 SERIAL_DEVICES = ("mti", "encoders", "laser", "stargazer")
@@ -40,6 +41,7 @@ class RigSpec:
     pace: float
     duration: float
     realtime: bool
+    lead: float  # real time: s the loop runs ahead of the wall clock (hil.delivery writes on time)
     wait_for_core: bool
     core_timeout: float
     cycle_lag: float  # s after T_k at which a lockstep rig waits for the core's cycle k (see rig.toml)
@@ -121,6 +123,7 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         pace=world.number("pace", 0.6, min=0.0, max=1.6),
         duration=file_duration if duration is None else duration,
         realtime=is_realtime,
+        lead=clock.number("lead", LEAD, min=0.0, max=1.0),
         # with the core attached, a lockstep rig always waits for it: that is what makes runs reproducible
         wait_for_core=clock.flag("wait_for_core", False) or (run_core and not is_realtime),
         core_timeout=clock.number("core_timeout", 2.0, min=0.0),

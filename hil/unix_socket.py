@@ -13,6 +13,7 @@ import select
 import socket
 import struct
 import termios
+import threading
 from pathlib import Path
 
 
@@ -33,6 +34,7 @@ class UnixSocketServer:
         self._send_timeout = send_timeout
         self.tx_dropped = 0  # bytes written while no host was connected, or that a host did not take
         self.connections = 0
+        self._lock = threading.Lock()  # in real time the rig reads and its writer thread writes
 
     @property
     def connected(self) -> bool:
@@ -66,6 +68,10 @@ class UnixSocketServer:
 
     def read(self, limit: int = 65536) -> bytes:
         """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
+        with self._lock:
+            return self._read(limit)
+
+    def _read(self, limit: int) -> bytes:
         ready = {fd for fd, _ in self._poll.poll(0)}
         fresh = self._listener.fileno() in ready
         if fresh:
@@ -84,6 +90,10 @@ class UnixSocketServer:
 
     def write(self, data: bytes) -> int:
         """Send all of `data` to the host (a frame is all or nothing); without a host it is lost."""
+        with self._lock:
+            return self._write(data)
+
+    def _write(self, data: bytes) -> int:
         self._accept()
         if self._client is None:
             self.tx_dropped += len(data)
@@ -106,8 +116,9 @@ class UnixSocketServer:
             return 0
 
     def close(self) -> None:
-        self._drop()
-        self._listener.close()
+        with self._lock:
+            self._drop()
+            self._listener.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
 
