@@ -41,7 +41,7 @@ from hil.pty import PtyPort
 from hil.recorder import Recorder
 from hil.rigfile import RigSpec
 from hil.scripted_master import Command, ScriptedMaster
-from hil.startup import StartUp
+from hil.startup import StartUp, StartUpError
 from hil.tcp import TcpPort
 from hil.telemetry_sink import TelemetrySink
 from hil.timed_recorder import TimedRecorder
@@ -211,7 +211,7 @@ class Rig:
             self.cycle_wait = CycleWait(NODES)
             self.hub.arrival_observers.append(self.cycle_wait.arrived)
             self.hub.hold = True
-        else:  # no core: a scripted master drives the drives over the bus
+        elif not self.spec.core:  # no core: a scripted master drives the drives over the bus
             self.master = ScriptedMaster(self.hub.attach(), self.scenario.drive_command,
                                          period=self.period, nodes=NODES, wheel_radius=d.base.wheel_radius,
                                          track_width=d.base.track_width, gear_ratio=d.base.gear_ratio,
@@ -279,11 +279,25 @@ class Rig:
             self.recorder.json("/rig/startup", r.t, self.startup.record())
             self._first_cycle = self.origin = r.first_cycle
             self.cycle_wait.restart()
-        end = self.origin + (self.spec.duration if duration is None else duration)
-        self._begun = True
+        length = self.spec.duration if duration is None else duration
+        end = self.origin + length
+        # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
+        starting = self.core is not None and self.cycle_wait is None and self.startup is None
+        if starting:
+            end, deadline = math.inf, time.monotonic() + self.spec.core_startup_timeout
+        self._begun = not starting
         report = RunReport(end, {})
         clock.start()
         while True:
+            if starting:
+                assert self.core is not None and self.telemetry is not None
+                if self.telemetry.event("cycling") is not None:
+                    starting, self._begun = False, True
+                    self.origin = clock.now()
+                    end = report.duration = self.origin + length
+                elif not self.core.running() or time.monotonic() > deadline:
+                    raise StartUpError(f"the core did not start cycling (exit status "
+                                       f"{self.core.proc.poll()}):\n{self.core.tail()}")
             t_cycle = self._first_cycle + (self._next_cycle - 1) * self.period + self.spec.cycle_lag
             if self.cycle_wait is None:
                 t_cycle = math.inf
