@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import fcntl
 import heapq
 import itertools
 import math
 import selectors
 import socket
+import struct
+import termios
 import threading
 import time
 from collections import deque
@@ -284,6 +287,19 @@ class CanHub:
             self._run_bus()
             self._flush()
         return len(held)
+
+    def unread(self) -> int:
+        """Bytes the socket clients have sent that the hub's thread has not taken in yet (received
+        but unparsed, or still in the kernel)."""
+        n = 0
+        with self._lock:
+            for c in self._clients.values():
+                if c.sock is None:
+                    continue
+                n += len(c.rx) if b"<" in c.rx else 0  # a message begun and not ended
+                with contextlib.suppress(OSError):
+                    n += int(struct.unpack("i", fcntl.ioctl(c.sock.fileno(), termios.FIONREAD, b"\0" * 4))[0])
+        return n
 
     def next_local_delivery(self, after: float) -> float | None:
         """The end (bus time) of the earliest frame still on the wire to an in-process node after

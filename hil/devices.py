@@ -66,9 +66,10 @@ class SerialLink:
         rx, self.rx = self.rx, b""
         return self.device.step(t, rx)
 
-    def write(self, e: Emission) -> None:
+    def write(self, e: Emission, t: float | None = None) -> None:
+        """Send an emission (at rig time t, if known: recorded with it when that is not its own time)."""
         self._send(e)
-        self.recorder.serial(e.t, self.name, "device_to_host", e.data)
+        self.recorder.serial(e.t, self.name, "device_to_host", e.data, written=t)
 
     def _send(self, e: Emission) -> None:
         if self.send is None:
@@ -94,7 +95,7 @@ class KinectLink(SerialLink):
             emu.set_truth(kinect(self.render(emu.mode.width, emu.mode.height)))
         return emu.step(t, rx)  # a new mode's first frame is due a tick later
 
-    def write(self, e: Emission) -> None:
+    def write(self, e: Emission, t: float | None = None) -> None:
         self._send(e)
         frame = decode_frame(e.data)
         self.recorder.depth(e.t, "/kinect/depth", "kinect", np.asarray(frame.depth_mm))
@@ -109,8 +110,8 @@ class LaserLink(SerialLink):
     device: Utm30lx  # with the spec its scans need
     decoder: scip2.ReplyDecoder = field(default_factory=scip2.ReplyDecoder)
 
-    def write(self, e: Emission) -> None:
-        super().write(e)
+    def write(self, e: Emission, t: float | None = None) -> None:
+        super().write(e, t)
         spec = self.device.spec
         for scan in self.decoder.feed(e.data):
             if isinstance(scan, scip2.Scan):

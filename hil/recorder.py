@@ -32,6 +32,7 @@ SERIAL_SCHEMA = {
         "port": {"type": "string", "description": "device name in the rig (mti, encoders, laser, ...)"},
         "direction": {"enum": ["device_to_host", "host_to_device"]},
         "data": {"type": "string", "contentEncoding": "base64"},
+        "written": {"type": "number", "description": "s: when the rig wrote it, if not at its log time"},
     },
 }
 CAN_SCHEMA = {
@@ -113,11 +114,17 @@ class Recorder:
         with self._lock:
             self._write(self._json_channel(topic, schema or {"title": topic, "type": "object"}), t, data)
 
-    def serial(self, t: float, port: str, direction: str, data: bytes) -> None:
-        """Bytes seen on a serial line; direction is device_to_host or host_to_device."""
+    def serial(self, t: float, port: str, direction: str, data: bytes, *,
+               written: float | None = None) -> None:
+        """Bytes seen on a serial line; direction is device_to_host or host_to_device. `written`: when
+        the rig handed a device's bytes to the port, if not at their time t (a reply queued behind the
+        line's earlier bytes has a later t); a replay writes them then too."""
         if direction not in ("device_to_host", "host_to_device"):
             raise ValueError(f"direction must be device_to_host or host_to_device, not {direction!r}")
-        record = {"port": port, "direction": direction, "data": base64.b64encode(data).decode()}
+        record: dict[str, object] = {"port": port, "direction": direction,
+                                     "data": base64.b64encode(data).decode()}
+        if written is not None and written != t:
+            record["written"] = written
         with self._lock:
             self._write(self._json_channel(f"/serial/{port}/{direction}", SERIAL_SCHEMA), t,
                         json.dumps(record, separators=(",", ":")).encode())

@@ -41,7 +41,7 @@ from hil.pty import PtyPort
 from hil.recorder import Recorder
 from hil.rigfile import RigSpec
 from hil.scripted_master import Command, ScriptedMaster
-from hil.startup import StartUp, StartUpError
+from hil.startup import StartUp, StartUpError, wait_idle
 from hil.tcp import TcpPort
 from hil.telemetry_sink import TelemetrySink
 from hil.timed_recorder import TimedRecorder
@@ -123,7 +123,7 @@ class Rig:
         mcap.parent.mkdir(parents=True, exist_ok=True)
         self.mcap = mcap
         self.recorder = TimedRecorder(mcap, self.profile, chunk_size=spec.chunk_size)
-        self.world = World(self.desc, floor=spec.floor, seed=spec.seed, policy=scenario.policy(spec))
+        self.world = self._make_world()
         self.truth = TruthCache(self.world, self.profile, self.recorder)
         self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
         self.links: list[SerialLink] = []
@@ -141,6 +141,9 @@ class Rig:
         self._start_core: Callable[[], CoreProcess] | None = None
         self.origin = 0.0  # world time from which a run's duration counts (see run)
         self._begun = False  # the scenario has begun (after the core's start-up)
+        self._frame_gate = False  # lockstep with the core: wait for it to be idle before a Kinect frame
+        self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
+        self.frame_gate_timeouts = 0
         self.startup: StartUp | None = None
         self.core_exit: int | None = None
         self.telemetry = (TelemetrySink(workdir / "telemetry.sock", self.recorder) if spec.core else None)
@@ -158,6 +161,10 @@ class Rig:
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
 
     # -- building ---------------------------------------------------------------------------------------
+    def _make_world(self) -> Any:
+        return World(self.desc, floor=self.spec.floor, seed=self.spec.seed,
+                     policy=self.scenario.policy(self.spec))
+
     def _serial(self, name: str, device: Any, truth: Callable[[], Any],
                 link: type[SerialLink] = SerialLink) -> None:
         if name == "laser" and self.spec.devices[name].options["transport"] == "ethernet":
@@ -201,22 +208,32 @@ class Rig:
         d = self.desc
         self.hub = CanHub(0, bitrate=int(self.spec.devices["drives"].options["bitrate"]),
                           clock=self.clock.now, stepped=True)
-        self.hub.add_recorder(CanRecording(self.recorder))
+        self._can_recording()
         params = MotorParams(rated_power=d.motor.rated_power, rated_torque=d.motor.rated_torque,
                              peak_torque=d.motor.peak_torque, max_speed_rpm=d.motor.max_speed_rpm,
                              encoder_counts=d.motor.encoder_counts, gear_ratio=d.base.gear_ratio)
         self.drives = [DriveNode(Cia402Drive(n, params), self.hub.attach())
                        for n in NODES]
-        if self.spec.wait_for_core:  # the core is the master: its frames wait for the cycle boundary
-            self.cycle_wait = CycleWait(NODES)
-            self.hub.arrival_observers.append(self.cycle_wait.arrived)
-            self.hub.hold = True
-        elif not self.spec.core:  # no core: a scripted master drives the drives over the bus
+        if not self._core_wait() and not self.spec.core:  # no core: a scripted master drives them
             self.master = ScriptedMaster(self.hub.attach(), self.scenario.drive_command,
                                          period=self.period, nodes=NODES, wheel_radius=d.base.wheel_radius,
                                          track_width=d.base.track_width, gear_ratio=d.base.gear_ratio,
                                          counts=d.motor.encoder_counts)
         self.hub.start()
+
+    def _can_recording(self) -> None:
+        assert self.hub is not None
+        self.hub.add_recorder(CanRecording(self.recorder))
+
+    def _core_wait(self) -> bool:
+        """Lockstep with the core: it is the master, and its frames wait for their cycle's boundary."""
+        if not self.spec.wait_for_core:
+            return False
+        assert self.hub is not None
+        self.cycle_wait = CycleWait(NODES)
+        self.hub.arrival_observers.append(self.cycle_wait.arrived)
+        self.hub.hold = True
+        return True
 
     @property
     def period(self) -> float:
@@ -244,7 +261,7 @@ class Rig:
     def next_event_time(self) -> float:
         """The next physics step or serial device event (control-cycle boundaries are the loop's)."""
         due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
-        return min([self.world.t + self.world.dt, *due])
+        return float(min([self.world.t + self.world.dt, *due]))
 
     def event(self, t: float) -> int:
         """Everything due at t (the clock stands at t): a physics step if one is due, the serial devices,
@@ -279,6 +296,7 @@ class Rig:
             self.recorder.json("/rig/startup", r.t, self.startup.record())
             self._first_cycle = self.origin = r.first_cycle
             self.cycle_wait.restart()
+            self._frame_gate = True  # see hil.startup.wait_idle
         length = self.spec.duration if duration is None else duration
         end = self.origin + length
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
@@ -329,8 +347,9 @@ class Rig:
         if self.cycle_wait is not None:
             report.cycles_waited = self._next_cycle - 1
             report.core_timeouts = list(self.cycle_wait.timeouts)
-            self.recorder.json("/rig/core_wait", self.world.t, {"cycles": report.cycles_waited,
-                                                                "timeouts": report.core_timeouts})
+            self.recorder.json("/rig/core_wait", self.world.t, {
+                "cycles": report.cycles_waited, "timeouts": report.core_timeouts,
+                "frame_gate_timeouts": self.frame_gate_timeouts})
         return report
 
     def _start_held(self) -> bool:
@@ -350,14 +369,24 @@ class Rig:
         devices (ties by device order); how many were written."""
         out = []
         for i, link in enumerate(self.links):
+            if self._frame_gate and isinstance(link, KinectLink) and link.due(t):
+                with self.profile.part("core wait"):
+                    if not wait_idle(self, self.spec.core_timeout):
+                        self.frame_gate_timeouts += 1
             with self.profile.part(f"emulator {link.name}"):
                 link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
         out.sort(key=lambda x: (x[0], x[1]))
+        last = None
         for _, i, e in out:
+            if self.stagger and last is not None and last != i:
+                # start-up: the core takes each device's bytes before the next device's, so the order
+                # in which it sees each stream's first sample (its clock offset) is the same every run
+                wait_idle(self, self.spec.core_timeout, landing=True)
             with self.profile.part(f"emulator {self.links[i].name}"):
-                self.links[i].write(e)
+                self.links[i].write(e, t)
+            last = i
         return len(out)
 
     def can_step(self, t: float) -> None:

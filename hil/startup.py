@@ -3,12 +3,12 @@
 While the core configures its devices, what each device answers (and when its streams start) depends on
 the time at which each command reaches it, so time must not run while the core is busy. The rule:
 - Time stands still while the core works: its bytes are answered at the time the rig stands at, and its
-  CAN frames are released onto the bus then (the hub holds them) and delivered when their wire time has
-  passed (the only way time moves then).
-- Time runs only while the core waits: every thread of its process asleep and none woken (hil.process_idle)
-  for CONFIRM s, nothing the rig wrote left unread, nothing new from it; then one event runs, and the
-  rule is applied again. A core that waits for a device's own time (a drive booting, the StarGazer's parameter
-  update, the first encoder sample) gets it that way, an event at a time.
+  CAN frames are released onto the bus then (the hub holds them).
+- Time runs only while the core waits: every thread of its process asleep and none woken
+  (hil.process_idle) for CONFIRM s, nothing the rig wrote left unread, nothing new from it; then time
+  moves to the next thing: the end of a frame on the wire to a drive, else the next event; and the rule
+  is applied again. A core that waits for a device's own time (a drive booting, the StarGazer's
+  parameter update, the first encoder sample) gets it that way, an event at a time.
 So the core's commands meet the same device times in every run, whatever the machine's load. The
 start-up is recorded on /rig/startup (how often time stood still, how many events, how long it took).
 """
@@ -96,7 +96,7 @@ class StartUp:
                 self.report.landing_timeouts += 1
             else:
                 return False
-        return unread == 0
+        return unread == 0 and (self.rig.hub is None or self.rig.hub.unread() == 0)
 
     # -- the loop --------------------------------------------------------------------------------------
     def run(self) -> StartUpReport:
@@ -104,6 +104,15 @@ class StartUp:
         assert rig.core is not None and rig.telemetry is not None
         wall0 = time.monotonic()
         deadline = wall0 + self.timeout
+        rig.stagger = True
+        try:
+            return self._run(wall0, deadline)
+        finally:
+            rig.stagger = False
+
+    def _run(self, wall0: float, deadline: float) -> StartUpReport:
+        rig = self.rig
+        assert rig.core is not None and rig.telemetry is not None
         held = False
         waiting_since: float | None = None  # wall time since which the core has been seen waiting
         while (cycling := rig.telemetry.event("cycling")) is None:
@@ -122,11 +131,6 @@ class StartUp:
             if self._serve(t):
                 held, waiting_since = True, None
                 continue
-            wire = rig.hub.next_local_delivery(t) if rig.hub is not None else None
-            if wire is not None:  # the core's frames (and the answers) take their wire time
-                self._step(wire, can_only=True)
-                waiting_since = None
-                continue
             started = self._last_activity >= 0
             if not started or not self._drained(self._snap) or not self._snap.asleep:
                 waiting_since = None
@@ -139,7 +143,11 @@ class StartUp:
             if held:
                 self.report.holds += 1
                 held = False
-            self._step(rig.next_event_time(), can_only=False)
+            wire = rig.hub.next_local_delivery(t) if rig.hub is not None else None
+            if wire is not None:  # frames on the wire to the drives arrive at their end
+                self._step(wire, can_only=True)
+            else:
+                self._step(rig.next_event_time(), can_only=False)
             waiting_since = None
         self.report.t = rig.clock.now()
         self.report.wall = time.monotonic() - wall0
@@ -159,3 +167,33 @@ class StartUp:
         r = self.report
         return {"t": r.t, "wall_s": r.wall, "holds": r.holds, "events": r.events,
                 "first_cycle": r.first_cycle, "landing_timeouts": r.landing_timeouts, "confirm_s": CONFIRM}
+
+
+def wait_idle(rig: Rig, timeout: float, *, landing: bool = False) -> bool:
+    """Lockstep, while the core cycles: wait until it has taken everything written to it and all its
+    threads have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first.
+    Used before each Kinect frame: OpenNI2 keeps only a stream's newest frame, so a frame written before
+    the core has read the one before would replace it, in some runs and not in others. With `landing`,
+    the last write's bytes are first seen to arrive (at most LANDING_MAX s)."""
+    assert rig.core is not None
+    pid, hub = rig.core.proc.pid, rig.hub
+    deadline = time.monotonic() + timeout
+    last, since = snapshot(pid), time.monotonic()
+    if landing:  # just written: first see it arrive (unread, or the core woken), as StartUp does
+        until = since + LANDING_MAX
+        while time.monotonic() < until:
+            snap = snapshot(pid)
+            unread = sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
+            if not snap.asleep or snap.sleeps != last.sleeps or unread > 0:
+                break
+            time.sleep(0.0001)
+    while (now := time.monotonic()) < deadline:
+        snap = snapshot(pid)
+        unread = sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
+        if not snap.asleep or snap.sleeps != last.sleeps or unread or (hub is not None and hub.unread()):
+            last, since = snap, now
+        elif now - since >= CONFIRM:
+            return True
+        time.sleep(0.0002)
+    return False
+
