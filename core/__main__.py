@@ -68,9 +68,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _exit(code: int) -> None:
-    """Exit without running C libraries' teardown: libOpenNI2's static destructors crash now and then
-    (SIGSEGV after Python's own finalisation; measured in 2 of 3 exits after 4 s runs) when its device
-    threads are still unwinding. Everything the core owns has been stopped, closed and flushed by now."""
+    """Exit without running C libraries' teardown (the OpenNI2 binding's atexit oniShutdown, static
+    destructors): everything the core owns has been stopped, closed and flushed by now. Added while the
+    SIGSEGV at the end of some runs was blamed on that teardown; its cause was elsewhere and is fixed
+    (libOpenNI2 probing an ended thread: core.drivers.kinect.initialize)."""
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -23,10 +23,11 @@ from core.app_config import CoreConfig
 from core.app_report import Measured, cycle_message, drive_state
 from core.controller import LeadController
 from core.cycle import CycleGate
+from core.drivers import kinect
 from core.drivers.cia402 import state_name
 from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample
 from core.drivers.hokuyo import HokuyoLaser, LaserScan
-from core.drivers.kinect import KinectDriver
+from core.drivers.kinect import KinectDriver, KinectError
 from core.drivers.mti import ImuSample, MtiDriver
 from core.drivers.serialport import open_port
 from core.drivers.stargazer import StarGazerDriver, StarGazerFix
@@ -153,6 +154,10 @@ class CoreApp:
             raise StartupError(str(exc)) from None
         if cfg.kinect is not None:
             kc, k = cfg.kinect, self.desc.kinect
+            try:  # here, on the main thread, before the reader's thread enters it (see kinect.initialize)
+                kinect.initialize(kc.openni2)
+            except KinectError as exc:
+                raise StartupError(f"{kc.file}: kinect.{exc}") from None
             reader = kinect_reader(lambda: KinectDriver.open(kc), k.rotation, k.translation,
                                    -float(self.desc.linkage.mount[2]), out, stop)
             self._add(reader, 1.0 / k.rate_hz)

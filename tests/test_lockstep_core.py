@@ -8,7 +8,6 @@ import json
 import subprocess
 from pathlib import Path
 
-import pytest
 from mcap.reader import make_reader
 
 from conftest import lead_hil, project_env
@@ -33,11 +32,13 @@ def _topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     return out
 
 
-@pytest.mark.xfail(strict=False, reason="known defect: the core's process ends with SIGSEGV in about half "
-                   "of these runs, after its `stopped` event, with no Python stack (libOpenNI2 teardown?)")
 def test_the_core_stops_cleanly_at_the_end_of_a_run(tmp_path: Path) -> None:
+    """It used to end in SIGSEGV in some runs (libOpenNI2 probing the ended Kinect reader's thread when
+    the main thread first called it to close the device; tests/test_openni2_threads.py)."""
     argv = lead_hil("run", "walk", "--duration", "0.5", "--out", str(tmp_path))
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=project_env())
+    # no stack cache: an ended thread's stack is unmapped at once, so a use of it crashes every time
+    env = project_env(GLIBC_TUNABLES="glibc.pthread.stack_cache_size=0")
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=env)
     assert done.returncode == 0 and "core: exit status 0" in done.stdout, done.stdout
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import re
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,8 +76,15 @@ def _openni2() -> Any:
 
 
 def initialize(folder: str, key: str = "openni2") -> Any:
-    """Load libOpenNI2 from `folder` once per process (the library is process-global)."""
+    """Load libOpenNI2 from `folder` once per process (the library is process-global), first on the main
+    thread: a thread's first call into libOpenNI2 probes every thread that called before with
+    pthread_kill(id, 0), which reads an ended thread's freed descriptor (SIGSEGV inside glibc with all
+    signals blocked, so not even faulthandler can report it). The main thread, entering first, is never
+    such a newcomer later; a device thread entering while every earlier caller still lives is safe."""
     openni2 = _openni2()
+    if not openni2.is_initialized() and threading.current_thread() is not threading.main_thread():
+        raise KinectError(f"{key} = {folder!r}: load OpenNI2 on the main thread first "
+                          f"(core.drivers.kinect.initialize), not on {threading.current_thread().name}")
     if openni2.is_initialized():
         loaded = openni2.loaded_dll_directory
         if loaded is not None and Path(loaded) != Path(folder).resolve() and Path(loaded) != Path(folder):

@@ -10,6 +10,7 @@
 
 #include <errno.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -72,6 +73,20 @@ bool read_exact(int fd, void* buf, size_t n) {
 bool write_all(int fd, const uint8_t* buf, size_t n) {
     return transfer_all(const_cast<uint8_t*>(buf), n,
                         [fd](uint8_t* p, size_t k) { return send(fd, p, k, MSG_NOSIGNAL); });
+}
+
+// What the receiving thread has to say goes to stderr, never to OpenNI2's error logger: the logger keeps a
+// buffer per calling thread (read only by that thread's oniGetExtendedError, so nobody would see it), and
+// a thread that logs once and then ends is probed later with pthread_kill(id, 0) by the next thread that
+// enters OpenNI2 for the first time, which touches the ended thread's freed descriptor (SIGSEGV).
+void note(const char* format, ...) __attribute__((format(printf, 1, 2)));
+void note(const char* format, ...) {
+    va_list args;
+    va_start(args, format);
+    fputs("emu://kinect: ", stderr);
+    vfprintf(stderr, format, args);
+    fputc('\n', stderr);
+    va_end(args);
 }
 
 uint32_t le32(const uint8_t* p) { return p[0] | p[1] << 8 | p[2] << 16 | static_cast<uint32_t>(p[3]) << 24; }
@@ -238,7 +253,7 @@ private:
                 continue;
             }
             if (skipped) {
-                m_log.errorLoggerAppend("emu://kinect: skipped %zu bytes of garbage before a frame", skipped);
+                note("skipped %zu bytes of garbage before a frame", skipped);
                 skipped = 0;
             }
             have = 0;
@@ -246,7 +261,7 @@ private:
             if (!read_exact(m_fd, pixels.data(), w * h * 2)) break;
             deliver(pixels, w, h, index, ts);
         }
-        if (m_running) m_log.errorLoggerAppend("emu://kinect: the emulator closed the socket");
+        if (m_running) note("the emulator closed the socket");
     }
 
     void deliver(const std::vector<uint16_t>& pixels, uint32_t w, uint32_t h, uint32_t index, uint64_t ts) {
