@@ -47,7 +47,8 @@ def core_config(rig: Rig) -> dict[str, Any]:
         cfg["stargazer"]["reply_reads"] = 2000
         cfg["stargazer"]["byte_gap"] = 0.0  # the emulator takes bytes at any rate (time stands still)
     if spec.emulated("kinect"):
-        cfg["kinect"] = {"source": EMULATED_KINECT_URI, "openni2": str(FOLDER), "mode": "320x240"}
+        cfg["kinect"] = {"source": EMULATED_KINECT_URI, "openni2": str(FOLDER),
+                        "mode": spec.devices["kinect"].options["resolution"]}
     else:
         cfg["kinect"] = {"source": spec.devices["kinect"].where}
     cfg["drives"] = {"eds": str(EDS_PATH), "left_node": NODES[0], "right_node": NODES[1],

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from core.config import Section
+from firmware_emulators.kinect import MODES as KINECT_MODES
 from firmware_emulators.mti import MODELS
 from hil.bus_listener import SHARED
 from hil.delivery import LEAD
@@ -87,6 +88,11 @@ def _device(sec: Section, name: str) -> DeviceSpec:
     elif name == "drives":
         spec = DeviceSpec(name, True, options={"bitrate": sec.integer("bitrate", 1_000_000, min=10_000,
                                                                        max=1_000_000)})
+    elif name == "kinect":
+        # the depth mode the core asks the emulator for (`mode` already says emulated or real)
+        sizes = tuple(f"{m.width}x{m.height}" for m in KINECT_MODES)
+        spec = DeviceSpec(name, True, options={"resolution": sec.text("resolution", "320x240",
+                                                                        choices=sizes)})
     else:
         spec = DeviceSpec(name, True)
     sec.finish()

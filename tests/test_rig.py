@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import signal
 import socket
 import subprocess
@@ -187,6 +188,7 @@ def test_a_host_process_reads_a_correct_stream_from_a_mixed_rig(tmp_path: Path) 
     ("world", {"floor": "ice"}, "world.floor"),
     ("world", {"seeed": 1}, "world.seeed"),
     ("devices.mti", {"mode": "emulated", "model": "mti-9"}, "devices.mti.model"),
+    ("devices.kinect", {"mode": "emulated", "resolution": "1280x1024"}, "devices.kinect.resolution"),
     ("devices.laser", {"mode": "real"}, "devices.laser.port"),
     ("devices.laser", {"mode": "emulated", "transport": "wifi"}, "devices.laser.transport"),
     ("devices.drives", {"mode": "real", "can": 3}, "devices.drives.can"),
@@ -213,7 +215,8 @@ def test_rig_file_errors_name_the_file_and_the_key(tmp_path: Path, table: str, v
 
 def test_a_missing_device_is_named(tmp_path: Path) -> None:
     path = tmp_path / "rig.toml"
-    path.write_text(rigfile.DEFAULT_PATH.read_text().replace('[devices.kinect]\nmode = "emulated"\n', ""))
+    text = re.sub(r"\[devices\.kinect\]\n[^[]*", "", rigfile.DEFAULT_PATH.read_text())  # the whole table
+    path.write_text(text)
     with pytest.raises(ConfigError, match=r"devices\.kinect: missing"):
         rigfile.load(path)
 

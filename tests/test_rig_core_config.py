@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import tomllib
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -24,15 +25,22 @@ def test_to_toml_reads_back_as_the_same_data(data: dict) -> None:
     assert tomllib.loads(to_toml(data)) == data
 
 
-def test_the_core_accepts_the_configuration_the_rig_writes(tmp_path) -> None:
-    """The rig writes the core's own schema: core.app_config loads it and sees the rig's ports."""
+@pytest.mark.parametrize("resolution", [None, "640x480"])
+def test_the_core_accepts_the_configuration_the_rig_writes(tmp_path, resolution: str | None) -> None:
+    """The rig writes the core's own schema: core.app_config loads it and sees the rig's ports, and the
+    depth mode the rig file chose (devices.kinect.resolution; 320x240 by default)."""
     from core import app_config
     from hil import rigfile
     from hil.core_config import write_core_config
     from hil.rig import Rig
     from hil.scenarios.walk import SCENARIO
 
-    spec = rigfile.load(duration=0.1)
+    path = rigfile.DEFAULT_PATH
+    if resolution is not None:
+        path = tmp_path / "rig.toml"
+        path.write_text(rigfile.DEFAULT_PATH.read_text().replace('resolution = "320x240"',
+                                                                 f'resolution = "{resolution}"'))
+    spec = rigfile.load(path, duration=0.1)
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "run.mcap") as rig:
@@ -43,4 +51,4 @@ def test_the_core_accepts_the_configuration_the_rig_writes(tmp_path) -> None:
     assert cfg.laser is not None and cfg.laser[0].port == ports["laser"]
     assert cfg.stargazer is not None and cfg.stargazer[0].port == ports["stargazer"]
     assert cfg.kinect is not None and cfg.kinect.source == "emu://kinect"
-    assert (cfg.kinect.width, cfg.kinect.height) == (320, 240)
+    assert f"{cfg.kinect.width}x{cfg.kinect.height}" == (resolution or "320x240")
