@@ -46,6 +46,7 @@ class Result:
     wall: float  # s of the scenario part
     seconds: dict[str, float]  # profile parts over the scenario part
     rig_cpu: float  # s of CPU of the rig's process (every thread) over the scenario part
+    loop_cpu: float  # s of CPU of the rig's own thread (the loop) over the scenario part
     core_cpu: float  # s of CPU of the core's process over the scenario part
     cycles: int
     timeouts: int
@@ -83,15 +84,17 @@ def run(size: str, duration: float) -> Result:
             assert rig.core is not None and rig.startup is not None
             rig.profile.seconds.clear()  # the profile of the scenario part alone
             pid = rig.core.proc.pid
-            cpu0, core0, t1 = time.process_time(), process_cpu(pid), time.perf_counter()
+            cpu0, loop0, core0 = time.process_time(), time.thread_time(), process_cpu(pid)
+            t1 = time.perf_counter()
             report = rig.run(duration)
             wall = time.perf_counter() - t1
-            rig_cpu, core_cpu = time.process_time() - cpu0, process_cpu(pid) - core0
+            rig_cpu, loop_cpu = time.process_time() - cpu0, time.thread_time() - loop0
+            core_cpu = process_cpu(pid) - core0
             seconds = dict(rig.profile.seconds)
         finally:
             rig.close()  # stops the core: its `stopped` event arrives
         return Result(size, report.duration - rig.origin, startup_wall, rig.startup.report.wall, wall,
-                      seconds, rig_cpu, core_cpu, report.cycles_waited, len(report.core_timeouts),
+                      seconds, rig_cpu, loop_cpu, core_cpu, report.cycles_waited, len(report.core_timeouts),
                       sink.event("stopped"), rig.core_exit)
     finally:
         shutil.rmtree(work)
@@ -123,6 +126,10 @@ def show(runs: list[Result]) -> None:
     print(f"  CPU over the scenario: rig process {r.rig_cpu:.1f} s ({r.rig_cpu / r.wall:.2f} cores), core "
           f"process {r.core_cpu:.1f} s ({r.core_cpu / r.wall:.2f} cores); together {both:.2f} of {cores} "
           f"cores, machine load average {load:.2f}")
+    busy = r.wall - wait  # the loop's wall time not blocked on the core
+    print(f"  the rig's loop had a CPU for {r.loop_cpu / busy * 100:.0f} % of its busy wall time "
+          f"({r.loop_cpu:.1f} s CPU of {busy:.1f} s); with a CPU of its own throughout (the loop's CPU + "
+          f"the core wait) the factor would be about {r.duration / (r.loop_cpu + wait):.2f}")
     # the load average counts the rig's and the core's runnable threads too: above the core count,
     # something waited for a CPU
     if both > cores / 2 or load > cores:
