@@ -292,6 +292,18 @@ class CoreApp:
                 self.event("stream_lost", stream=name, silent_s=silent, newest=s.newest,
                            skipped_cycles=round((self.gate.due - skipped) * self.desc.control.rate_hz))
 
+    def _catch_up(self) -> None:
+        """A core that has fallen more than timing.max_backlog behind its master's newest sample (a slow
+        start, a stall of the host) skips the cycles in between instead of running them in a burst: a
+        burst's SYNCs come faster than any drive can answer, and its feedback check would fail."""
+        assert self.gate is not None
+        behind = self.time.master_newest - self.gate.due
+        if behind > self.cfg.timing.max_backlog:
+            skipped = self.gate.due
+            self.gate.skip_to(self.time.master_newest)
+            self.event("behind", behind_s=behind,
+                       skipped_cycles=round((self.gate.due - skipped) * self.desc.control.rate_hz))
+
     # ---------------------------------------------------------------------------------------- cycle
     def _release(self, until: float) -> None:
         """Give every sample stamped before `until` to its consumer, in timestamp order."""
@@ -364,6 +376,7 @@ class CoreApp:
             self._drain(0.01)
             now = time.monotonic()
             self._check_lost(now)
+            self._catch_up()
             active = any(not s.lost for s in self.streams.values())
             while active and self.gate.ready() and not stop.is_set():
                 self.cycle()

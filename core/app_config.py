@@ -39,6 +39,7 @@ class SerialDevice:
 class Timing:
     stream_timeout: float  # s of master (encoder board) time without a sample before a stream is lost
     master_timeout: float  # s of wall clock without a sample from the master itself (a port timeout)
+    max_backlog: float  # s the next cycle may lag the master's newest sample before cycles are skipped
     startup_timeout: float  # s of wall clock to wait for the encoder board's first sample
 
 
@@ -112,6 +113,7 @@ def load(path: str | Path) -> CoreConfig:
     s = top.table("timing") if top.has("timing") else Section({}, top.file, "timing")
     timing = Timing(s.number("stream_timeout", 0.5, min=0.01, max=60.0),
                     s.number("master_timeout", 0.5, min=0.01, max=600.0),
+                    s.number("max_backlog", 0.1, min=0.02, max=10.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
     s.finish()
     telemetry = Telemetry(None, None)

@@ -137,6 +137,8 @@ class ReplayWorld:
     def step(self) -> None:
         self.t += self.dt
 
+    hold = step
+
     def scene(self) -> None:
         return None
 

@@ -123,6 +123,7 @@ class Rig:
         mcap.parent.mkdir(parents=True, exist_ok=True)
         self.mcap = mcap
         self.recorder = TimedRecorder(mcap, self.profile, chunk_size=spec.chunk_size)
+        self._begun = False  # the scenario has begun (after the core's start-up)
         self.world = self._make_world()
         self.truth = TruthCache(self.world, self.profile, self.recorder)
         self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
@@ -140,7 +141,6 @@ class Rig:
         self.core: CoreProcess | None = None
         self._start_core: Callable[[], CoreProcess] | None = None
         self.origin = 0.0  # world time from which a run's duration counts (see run)
-        self._begun = False  # the scenario has begun (after the core's start-up)
         self._frame_gate = False  # lockstep with the core: wait for it to be idle before a Kinect frame
         self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
         self.frame_gate_timeouts = 0
@@ -270,7 +270,10 @@ class Rig:
         physics = t >= world.t + world.dt - 1e-12
         if physics:
             with self.profile.part("physics"):
-                world.step()
+                if self._begun or (self._start_core is None and self.core is None):
+                    world.step()
+                else:  # the core is starting: the world waits for it (it would drift meanwhile)
+                    world.hold()
         written = self.serial_step(t)
         if physics:
             self.can_step(t)

@@ -98,6 +98,11 @@ class World:
             linkage.reset(self.client, lead, [q[movable.index(j)] for j in lead.joints])
 
     # -- stepping ---------------------------------------------------------------------------------------
+    def hold(self) -> None:
+        """One step of time in which nothing moves: the world before a run begins (the robot's computer
+        is still starting; the user waits, the robot stands)."""
+        self.t += self.dt
+
     def step(self, n: int = 1) -> None:
         for _ in range(n):
             t1 = self.t + self.dt

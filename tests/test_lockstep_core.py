@@ -58,3 +58,16 @@ def test_two_runs_with_one_seed_put_the_same_frames_on_the_bus(tmp_path: Path) -
     assert max(c["command"]["v"] for c in cycles) > 0.02  # it leads once start has been pressed (0.5 s)
     startup = json.loads(a["/rig/startup"][0][1])
     assert startup["first_cycle"] == cycles[0]["t"]
+
+
+def test_in_real_time_the_core_leads_without_a_fault(tmp_path: Path) -> None:
+    # paced by the wall clock: no hold, no start-up rule; the core catches up on its slow start by
+    # skipping cycles (event `behind`), not by a burst of SYNCs that the drives' feedback check would fail
+    argv = lead_hil("run", "walk", "--realtime", "--duration", "3", "--out", str(tmp_path))
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=project_env())
+    assert done.returncode == 0 and "core: exit status 0" in done.stdout, done.stdout + done.stderr
+    rec = _topics(tmp_path / "walk-seed0.mcap")
+    cycles = [json.loads(d) for _, d in rec["/core/cycle"]]
+    assert len(cycles) >= 100  # 3 s at 50 Hz, less what a late start skipped
+    assert not [c["drives"]["fault"] for c in cycles if c["drives"]["fault"]]
+    assert max(c["command"]["v"] for c in cycles) > 0.02
