@@ -158,6 +158,9 @@ class ReplayRig(Rig):
     def _make_world(self) -> Any:
         return ReplayWorld()
 
+    def _warm_up(self) -> None:
+        """No world to cast rays in and no sensing: nothing to compile."""
+
     def _build(self) -> None:
         rec = self.recording
         for name in ("mti", "encoders", "laser", "stargazer"):

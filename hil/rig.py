@@ -25,6 +25,7 @@ from core.rotations import matrix_to_quat
 from firmware_emulators.cia402 import Cia402Drive, MotorParams
 from firmware_emulators.encoder_board import EncoderBoard
 from firmware_emulators.kinect import KinectEmulator
+from firmware_emulators.kinect import sense as kinect_sense
 from firmware_emulators.mti import MtiEmulator
 from firmware_emulators.stargazer import StarGazer
 from firmware_emulators.utm30lx import Utm30lx
@@ -290,6 +291,7 @@ class Rig:
         waits at each of the core's cycle boundaries for its answer."""
         clock, prof = self.clock, self.profile
         if self._start_core is not None:
+            self._warm_up()
             self._power_on(self.spec.core_start_at)
             self.core, self._start_core = self._start_core(), None
             self.origin = self.spec.core_start_at
@@ -359,6 +361,14 @@ class Rig:
         """The handle's start button, as the scenario's user presses it (only once the run has begun)."""
         p = self.scenario.start_press
         return p is not None and self._begun and 0.0 <= self.world.t - (self.origin + p) < START_HOLD
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) the ray casting and the Kinect's sensing kernels before
+        the core starts: compiled at their first use, inside its start-up in a fresh checkout, they held
+        the rig for seconds while the core's reply timeouts ran out. Draws from no device's generator."""
+        self.world.laser()
+        for width, height in ((320, 240), (640, 480)):
+            kinect_sense(ta.kinect(self.world.depth(width, height)).depth, np.random.default_rng(0))
 
     def _power_on(self, until: float) -> None:
         """The devices' time before the core starts: they boot, stream, fill their buffers."""

@@ -79,24 +79,21 @@ class StartUp:
             self._landed = False
             self._sleeps_at_write = self._snap.sleeps  # taken before the write
 
-    def _unread(self) -> int:
-        return sum(int(getattr(link.port, "unread", lambda: 0)()) for link in self.rig.links)
-
     def _drained(self, snap: Snapshot) -> bool:
         """Nothing the rig wrote is left for the core to read. A pty hands written bytes on a moment
         later (a kernel worker): until they have been seen unread, or the core seen awake (or woken
         since: its sleep count), after the last write, "nothing unread" may mean "not there yet";
         LANDING_MAX bounds that wait (counted)."""
-        unread = self._unread()
+        left = unread(self.rig)
         if not self._landed:
-            if unread or not snap.asleep or snap.sleeps != self._sleeps_at_write:
+            if left or not snap.asleep or snap.sleeps != self._sleeps_at_write:
                 self._landed = True
             elif time.monotonic() - self._last_write > LANDING_MAX:
                 self._landed = True
                 self.report.landing_timeouts += 1
             else:
                 return False
-        return unread == 0 and (self.rig.hub is None or self.rig.hub.unread() == 0)
+        return left == 0 and (self.rig.hub is None or self.rig.hub.unread() == 0)
 
     # -- the loop --------------------------------------------------------------------------------------
     def run(self) -> StartUpReport:
@@ -169,6 +166,11 @@ class StartUp:
                 "first_cycle": r.first_cycle, "landing_timeouts": r.landing_timeouts, "confirm_s": CONFIRM}
 
 
+def unread(rig: Rig) -> int:
+    """Bytes the rig wrote to the core's ports that it has not read yet (ports that can tell)."""
+    return sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
+
+
 def wait_idle(rig: Rig, timeout: float, *, landing: bool = False) -> bool:
     """Lockstep, while the core cycles: wait until it has taken everything written to it and all its
     threads have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first.
@@ -183,14 +185,12 @@ def wait_idle(rig: Rig, timeout: float, *, landing: bool = False) -> bool:
         until = since + LANDING_MAX
         while time.monotonic() < until:
             snap = snapshot(pid)
-            unread = sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
-            if not snap.asleep or snap.sleeps != last.sleeps or unread > 0:
+            if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) > 0:
                 break
             time.sleep(0.0001)
     while (now := time.monotonic()) < deadline:
         snap = snapshot(pid)
-        unread = sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
-        if not snap.asleep or snap.sleeps != last.sleeps or unread or (hub is not None and hub.unread()):
+        if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) or (hub is not None and hub.unread()):
             last, since = snap, now
         elif now - since >= CONFIRM:
             return True
