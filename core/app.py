@@ -288,9 +288,15 @@ class CoreApp:
                 s.lost = True
                 self.gate.set_lost(name)
                 skipped = self.gate.due
-                self.gate.skip_to(self.time.master_newest)
+                self._skip()
                 self.event("stream_lost", stream=name, silent_s=silent, newest=s.newest,
                            skipped_cycles=round((self.gate.due - skipped) * self.desc.control.rate_hz))
+
+    def _skip(self) -> None:
+        """Skip the cycles wholly before the master's newest sample; the drives' checks follow the jump."""
+        assert self.gate is not None and self.drives is not None
+        self.gate.skip_to(self.time.master_newest)
+        self.drives.skipped_to(self.gate.due)
 
     def _catch_up(self) -> None:
         """A core that has fallen more than timing.max_backlog behind its master's newest sample (a slow
@@ -300,7 +306,7 @@ class CoreApp:
         behind = self.time.master_newest - self.gate.due
         if behind > self.cfg.timing.max_backlog:
             skipped = self.gate.due
-            self.gate.skip_to(self.time.master_newest)
+            self._skip()
             self.event("behind", behind_s=behind,
                        skipped_cycles=round((self.gate.due - skipped) * self.desc.control.rate_hz))
 

@@ -123,6 +123,12 @@ class DifferentialDrives:
             c.enable(reset_fault=False)
         self._arm(t)
 
+    def skipped_to(self, t: float) -> None:
+        """The core skipped cycles (behind, or a lost stream): the heartbeat and feedback checks count
+        from core time t on, since a jump in core time is no silence of a drive. A fault stays."""
+        self._seen = {n: (count, t) for n, (count, _) in self._seen.items()}
+        self._fed = {n: (stamp, 0) for n, (stamp, _) in self._fed.items()}
+
     def _arm(self, t: float) -> None:
         self.fault = None
         self._seen = {c.node_id: (c.heartbeats, t) for c in self.clients}
