@@ -17,7 +17,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-LEAD = 0.005  # s a loop that hands emissions to a Delivery runs ahead of the wall clock (default)
+LEAD = 0.02  # s a loop that hands emissions to a Delivery runs ahead of the wall clock (default)
 SPIN = 0.0003  # s before a deadline when the wait stops sleeping and spins
 PRIORITY = 10  # SCHED_FIFO priority of the writer (the lowest band: above every ordinary process)
 # While the writer waits for the interpreter lock, the thread holding it is asked to let go after this

@@ -151,9 +151,9 @@ def recorded(mcap: Path, topic: str) -> list[tuple[float, bytes]]:
 def test_the_realtime_rig_delivers_each_mti_message_at_its_device_time(tmp_path: Path) -> None:
     env = tmp_path / "mixed.toml"
     env.write_text(MIXED.format(duration=2.0, out=tmp_path).replace('mode = "realtime"',
-                                                                      'mode = "realtime"\nlead = 0.02'))
+                                                                      'mode = "realtime"\nlead = 0.03'))
     spec = rigfile.load(env)
-    assert spec.lead == 0.02
+    assert spec.lead == 0.03
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "rt.mcap") as rig:
