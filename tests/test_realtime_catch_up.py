@@ -47,6 +47,6 @@ def test_a_late_wake_up_replays_missed_ticks_with_their_own_truth() -> None:
 
     device = Sampler()
     with PtyPort() as port:
-        run_serial_realtime(device, port, lambda t: t, stop, clock=clock)
+        run_serial_realtime(device, port, lambda t: t, stop, clock=clock, lead=0.005)  # stepped to 0.205 s
     assert [round(t, 2) for t, _ in device.sent] == [round(0.01 * i, 2) for i in range(1, 21)]
     assert all(truth == t for t, truth in device.sent)  # truth(t) = t, not the wake-up time
