@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import logging
-import os
 import signal
 import sys
 import threading
@@ -67,20 +66,5 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def _exit(code: int) -> None:
-    """Exit without running C libraries' teardown (the OpenNI2 binding's atexit oniShutdown, static
-    destructors): everything the core owns has been stopped, closed and flushed by now. Added while the
-    SIGSEGV at the end of some runs was blamed on that teardown; its cause was elsewhere and is fixed
-    (libOpenNI2 probing an ended thread: core.drivers.kinect.initialize)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
-
-
-def run() -> None:
-    """The console script `lead-core`."""
-    _exit(main())
-
-
 if __name__ == "__main__":
-    run()
+    sys.exit(main())

@@ -197,7 +197,7 @@ class CoreApp:
                 waiting.discard(r.stream)
                 self.facts[r.stream] = r.data
                 self.event("device_ready", stream=r.stream, device=r.data)
-            self._handle(r, time.monotonic())
+            self._handle(r, time.monotonic())  # wall clock: the master's port timeout only
         imu = self.facts.get("imu")
         if imu:
             self.streams["imu"].period = 1.0 / float(imu["rate_hz"])
@@ -222,7 +222,7 @@ class CoreApp:
         self._drain(0.0)  # what came in while the drives started: the grid starts after it, no burst
         period = 1.0 / self.desc.control.rate_hz
         self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
-        now = time.monotonic()
+        now = time.monotonic()  # wall clock: the master's port timeout only
         for name, s in self.streams.items():
             self.gate.add_stream(name, s.period)
             s.arrived, s.since = now, self.time.master_newest  # silence counts from here on
@@ -238,7 +238,7 @@ class CoreApp:
             r = self.reports.get(timeout=timeout)
         except queue.Empty:
             return
-        now = time.monotonic()
+        now = time.monotonic()  # wall clock: the master's port timeout only
         while True:
             self._handle(r, now)
             try:
@@ -377,7 +377,7 @@ class CoreApp:
         if self.gate is None or self.drives is None:
             return  # stopped during start-up
         stop = self.stop
-        last_cycle = time.monotonic()
+        last_cycle = time.monotonic()  # wall clock: the stall watchdog (no cycle at all) only
         while not stop.is_set():
             self._drain(0.01)
             now = time.monotonic()

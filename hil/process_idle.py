@@ -19,6 +19,7 @@ from pathlib import Path
 class Snapshot:
     asleep: bool  # the process exists and all its threads are sleeping
     sleeps: int  # voluntary context switches of all its threads so far
+    threads: int
 
 
 def _tasks(pid: int) -> list[str]:
@@ -28,34 +29,17 @@ def _tasks(pid: int) -> list[str]:
         return []
 
 
-def thread_states(pid: int) -> list[str]:
-    """The state letter of each of the process's threads ([] once it has gone)."""
-    out = []
-    for tid in _tasks(pid):
-        try:
-            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
-        except (FileNotFoundError, ProcessLookupError):
-            continue  # the thread ended meanwhile
-        out.append(stat[stat.rindex(")") + 2])  # the name in parentheses may hold spaces
-    return out
-
-
 def snapshot(pid: int) -> Snapshot:
+    """The process's threads now (none once it has gone: then it is not asleep)."""
     states, sleeps = [], 0
     for tid in _tasks(pid):
         try:
             status = Path(f"/proc/{pid}/task/{tid}/status").read_text()
         except (FileNotFoundError, ProcessLookupError):
-            continue
+            continue  # the thread ended meanwhile
         for line in status.splitlines():
             if line.startswith("State:"):
                 states.append(line.split()[1])
             elif line.startswith("voluntary_ctxt_switches:"):
                 sleeps += int(line.split()[1])
-    return Snapshot(bool(states) and all(s == "S" for s in states), sleeps)
-
-
-def asleep(pid: int) -> bool:
-    """True if the process exists and all its threads are sleeping (S)."""
-    states = thread_states(pid)
-    return bool(states) and all(s == "S" for s in states)
+    return Snapshot(bool(states) and all(st == "S" for st in states), sleeps, len(states))

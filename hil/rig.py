@@ -317,7 +317,7 @@ class Rig:
                 if self.telemetry.event("cycling") is not None:
                     starting, self._begun = False, True
                     self.origin = clock.now()
-                    end = report.duration = self.origin + length
+                    end = self.origin + length
                 elif not self.core.running() or time.monotonic() > deadline:
                     raise StartUpError(f"the core did not start cycling (exit status "
                                        f"{self.core.proc.poll()}):\n{self.core.tail()}")

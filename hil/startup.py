@@ -50,7 +50,7 @@ class StartUp:
         self._last_activity = -1.0  # wall time of the core's last byte or frame (never: < 0)
         self._last_write = 0.0
         self._landed = True  # the last write's bytes have been seen arriving (see _drained)
-        self._snap = Snapshot(False, 0)  # the core process's state at the last look
+        self._snap = Snapshot(False, 0, 0)  # the core process's state at the last look
         self._sleeps_at_write = 0
 
     # -- what the core does ----------------------------------------------------------------------------

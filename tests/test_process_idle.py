@@ -6,13 +6,13 @@ import subprocess
 import sys
 import time
 
-from hil.process_idle import asleep, snapshot, thread_states
+from hil.process_idle import snapshot
 
 
 def _settled(pid: int, want: bool, wait: float = 5.0) -> bool:
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline:
-        if asleep(pid) == want:
+        if snapshot(pid).asleep == want:
             return True
         time.sleep(0.01)
     return False
@@ -23,13 +23,14 @@ def test_a_process_waiting_on_its_input_is_asleep_and_one_that_computes_is_not()
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         assert _settled(waiting.pid, True)
-        assert not any(asleep(busy.pid) for _ in range(50))  # a spinning thread is always R
-        assert thread_states(busy.pid)
+        assert not any(snapshot(busy.pid).asleep for _ in range(50))  # a spinning thread is always R
+        assert snapshot(busy.pid).threads
     finally:
         busy.kill()
         waiting.communicate(b"")
         busy.wait()
-    assert thread_states(waiting.pid) == [] and not asleep(waiting.pid)
+    gone = snapshot(waiting.pid)
+    assert gone.threads == 0 and not gone.asleep
 
 
 def test_a_thread_woken_by_input_makes_the_process_busy_until_it_is_done() -> None:
