@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.app_config import CoreConfig
-from core.app_report import Measured, cycle_message, drive_state
+from core.app_report import Measured, body_message, cycle_message, drive_state
 from core.controller import LeadController
 from core.cycle import CycleGate
 from core.drivers import kinect
@@ -44,7 +44,7 @@ from core.readers import (
     mti_reader,
     stargazer_reader,
 )
-from core.telemetry import CYCLE, EVENT, Telemetry
+from core.telemetry import BODY, CYCLE, EVENT, Telemetry
 from core.timebase import MASTER, TimeBase
 from core.upper_body import UpperBody
 
@@ -267,6 +267,8 @@ class CoreApp:
             heapq.heappush(self.pending, (t, ORDER[r.stream], next(self._seq), r.stream, sample))
             if self.gate is not None:
                 self.gate.observe(r.stream, t)
+                if r.stream == "kinect":  # each frame's user for a monitor, as it comes (cycles use it later)
+                    self.telemetry.publish(BODY, t, body_message(sample, t))
 
     def _silent(self, name: str, s: StreamState, now: float) -> float:
         """How long the stream has been silent: every stream but the master on the master's clock (so a

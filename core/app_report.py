@@ -13,6 +13,7 @@ from core.controller import Command
 from core.drivers.hokuyo import LaserScan
 from core.drives import DriveStatus
 from core.outputs import Output, Skeleton
+from core.upper_body import UpperBody
 
 if TYPE_CHECKING:
     from core.app import CoreApp
@@ -57,6 +58,14 @@ def _nearest(scan: LaserScan) -> float | None:
     return float(finite.min()) if finite.size else None
 
 
+def body_message(body: UpperBody, t: float) -> dict[str, Any]:
+    """One depth frame's user (the tracker's result), at master time t; frame_us is the Kinect's own
+    timestamp of the frame."""
+    return {"t": t, "frame_us": body.timestamp_us, "tracked": body.tracked, "reason": body.reason,
+            "confidence": body.confidence, "left_shoulder": body.left_shoulder,
+            "right_shoulder": body.right_shoulder, "torso": body.torso, "head": body.head}
+
+
 def cycle_message(app: CoreApp, hand: Any, skel: Skeleton | None, out: Output, cmd: Command,
                   status: DriveStatus, trims: list[bool], cpu: float) -> dict[str, Any]:
     ekf, lt, fusion = app.fusion.ekf, app.latest, app.fusion
@@ -67,11 +76,7 @@ def cycle_message(app: CoreApp, hand: Any, skel: Skeleton | None, out: Output, c
         "k": app.measured.cycles - 1,
         "hand": None if hand is None else {"position": hand, "mode": fusion.health.mode},
         "ekf": {"x": ekf.x, "P_diag": ekf.P.diagonal(), "health": dataclasses.asdict(fusion.health)},
-        "skeleton": None if body is None else {
-            "t": lt.body_t, "tracked": body.tracked, "reason": body.reason,
-            "confidence": body.confidence, "used": skel is not None,
-            "left_shoulder": body.left_shoulder, "right_shoulder": body.right_shoulder,
-            "torso": body.torso, "head": body.head},
+        "skeleton": None if body is None else {**body_message(body, lt.body_t), "used": skel is not None},
         "geometry": None if g is None else {"d_sh": g.d_sh, "theta_e": g.theta_e, "theta_h": g.theta_h,
                                             "theta_v": g.theta_v},
         "outputs": {"o_s": out.o_s, "o_t": out.o_t, "o_d": out.o_d, "reason": out.reason.value,

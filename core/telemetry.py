@@ -1,7 +1,8 @@
 """The core's telemetry, for a monitor on the robot (like the paper's monitoring program) or a rig.
 
-Every message is one JSON object on a topic: "/core/cycle" once per control cycle, "/core/event" for
-what happens once (device ready, stream lost, fault, stop). Two sinks, both optional:
+Every message is one JSON object on a topic: "/core/cycle" once per control cycle, "/core/body" once
+per depth frame (the tracker's user, as soon as the frame is taken), "/core/event" for what happens
+once (device ready, stream lost, fault, stop). Two sinks, both optional:
 - JSON lines over a Unix datagram socket that a monitor has bound (one datagram per message, topic in
   the object); nobody listening costs a counted, dropped datagram, never a stall;
 - the core's own MCAP log (mcap library, JSON message encoding), stamped with the core's time (the
@@ -22,7 +23,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from mcap.writer import Writer
 
-CYCLE, EVENT = "/core/cycle", "/core/event"
+CYCLE, BODY, EVENT = "/core/cycle", "/core/body", "/core/event"
 SCHEMA = json.dumps({"type": "object", "description": "lead-core telemetry, see docs/core-app.md"}).encode()
 
 
@@ -61,7 +62,7 @@ class Telemetry:
             self._writer = Writer(self._file, chunk_size=32 * 1024)
             self._writer.start(profile="", library="lead-core")
             schema = self._writer.register_schema("lead_core.Telemetry", "jsonschema", SCHEMA)
-            for topic in (CYCLE, EVENT):
+            for topic in (CYCLE, BODY, EVENT):
                 self._channels[topic] = self._writer.register_channel(topic, "json", schema)
 
     def publish(self, topic: str, t: float, message: Mapping[str, Any]) -> None:

@@ -86,6 +86,7 @@ class KinectLink(SerialLink):
 
     device: KinectEmulator  # type: ignore[assignment]  # a SerialDevice but for its baud rate (USB)
     render: Callable[[int, int], Any] = field(default=lambda w, h: None)
+    last_frame_us: int | None = None  # the timestamp of the last frame written
 
     def step(self, t: float) -> list[Emission]:
         emu = self.device
@@ -98,6 +99,7 @@ class KinectLink(SerialLink):
     def write(self, e: Emission, t: float | None = None) -> None:
         self._send(e)
         frame = decode_frame(e.data)
+        self.last_frame_us = frame.timestamp_us
         self.recorder.depth(e.t, "/kinect/depth", "kinect", np.asarray(frame.depth_mm))
 
 

@@ -142,7 +142,7 @@ class Rig:
         self.core: CoreProcess | None = None
         self._start_core: Callable[[], CoreProcess] | None = None
         self.origin = 0.0  # world time from which a run's duration counts (see run)
-        self._frame_gate = False  # lockstep with the core: wait for it to be idle before a Kinect frame
+        self._frame_gate = False  # lockstep with the core: a Kinect frame waits for the last one's body
         self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
         self.frame_gate_timeouts = 0
         self.startup: StartUp | None = None
@@ -301,7 +301,10 @@ class Rig:
             self.recorder.json("/rig/startup", r.t, self.startup.record())
             self._first_cycle = self.origin = r.first_cycle
             self.cycle_wait.restart()
-            self._frame_gate = True  # see hil.startup.wait_idle
+            self._frame_gate = True  # see serial_step
+            for link in self.links:
+                if isinstance(link, KinectLink):
+                    link.last_frame_us = None  # start-up's frames were taken before `cycling` (StartUp)
         length = self.spec.duration if duration is None else duration
         end = self.origin + length
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
@@ -382,9 +385,14 @@ class Rig:
         devices (ties by device order); how many were written."""
         out = []
         for i, link in enumerate(self.links):
-            if self._frame_gate and isinstance(link, KinectLink) and link.due(t):
+            # OpenNI2 keeps only a stream's newest frame: one written before the core has taken the last
+            # would replace it in some runs and not in others. The core publishes each frame's body
+            # (/core/body) as it takes it.
+            if (self._frame_gate and isinstance(link, KinectLink) and link.due(t)
+                    and link.last_frame_us is not None):
+                assert self.telemetry is not None
                 with self.profile.part("core wait"):
-                    if not wait_idle(self, self.spec.core_timeout):
+                    if not self.telemetry.wait_frame(link.last_frame_us, self.spec.core_timeout):
                         self.frame_gate_timeouts += 1
             with self.profile.part(f"emulator {link.name}"):
                 link.poll(t)
@@ -396,7 +404,7 @@ class Rig:
             if self.stagger and last is not None and last != i:
                 # start-up: the core takes each device's bytes before the next device's, so the order
                 # in which it sees each stream's first sample (its clock offset) is the same every run
-                wait_idle(self, self.spec.core_timeout, landing=True)
+                wait_idle(self, self.spec.core_timeout)
             with self.profile.part(f"emulator {self.links[i].name}"):
                 self.links[i].write(e, t)
             last = i

@@ -171,23 +171,20 @@ def unread(rig: Rig) -> int:
     return sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
 
 
-def wait_idle(rig: Rig, timeout: float, *, landing: bool = False) -> bool:
-    """Lockstep, while the core cycles: wait until it has taken everything written to it and all its
-    threads have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first.
-    Used before each Kinect frame: OpenNI2 keeps only a stream's newest frame, so a frame written before
-    the core has read the one before would replace it, in some runs and not in others. With `landing`,
-    the last write's bytes are first seen to arrive (at most LANDING_MAX s)."""
+def wait_idle(rig: Rig, timeout: float) -> bool:
+    """Start-up (the rig's `stagger`): after a write, see its bytes arrive (unread, or the core woken; at
+    most LANDING_MAX s), then wait until the core has taken everything written to it and all its threads
+    have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first."""
     assert rig.core is not None
     pid, hub = rig.core.proc.pid, rig.hub
     deadline = time.monotonic() + timeout
     last, since = snapshot(pid), time.monotonic()
-    if landing:  # just written: first see it arrive (unread, or the core woken), as StartUp does
-        until = since + LANDING_MAX
-        while time.monotonic() < until:
-            snap = snapshot(pid)
-            if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) > 0:
-                break
-            time.sleep(0.0001)
+    until = since + LANDING_MAX
+    while time.monotonic() < until:  # just written: first see it arrive, as StartUp does
+        snap = snapshot(pid)
+        if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) > 0:
+            break
+        time.sleep(0.0001)
     while (now := time.monotonic()) < deadline:
         snap = snapshot(pid)
         if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) or (hub is not None and hub.unread()):

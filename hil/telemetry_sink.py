@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import select
 import socket
+import time
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,7 @@ class TelemetrySink:
         self.events: list[dict[str, Any]] = []  # /core/event messages, in order
         self.cycles = 0
         self.last_cycle: dict[str, Any] | None = None
+        self.newest_frame_us = -1  # the Kinect timestamp of the newest depth frame the core has taken
 
     def poll(self) -> list[dict[str, Any]]:
         """Every message that has arrived, recorded; events are also kept in `events`."""
@@ -53,7 +56,22 @@ class TelemetrySink:
             elif topic == "/core/cycle":
                 self.cycles += 1
                 self.last_cycle = msg
+            elif topic == "/core/body":
+                self.newest_frame_us = max(self.newest_frame_us, int(msg.get("frame_us", -1)))
             out.append(msg)
+
+    def wait_frame(self, frame_us: int, timeout: float) -> bool:
+        """Wait (blocking on the socket, no polling) until the core has published its body for the depth
+        frame stamped `frame_us` or a later one; False if `timeout` s passed first."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self.poll()
+            if self.newest_frame_us >= frame_us:
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            select.select([self._sock], [], [], left)
 
     def event(self, name: str) -> dict[str, Any] | None:
         """The first event called `name`, if it has come."""

@@ -58,6 +58,12 @@ def test_two_runs_with_one_seed_put_the_same_frames_on_the_bus(tmp_path: Path) -
     assert max(c["command"]["v"] for c in cycles) > 0.02  # it leads once start has been pressed (0.5 s)
     startup = json.loads(a["/rig/startup"][0][1])
     assert startup["first_cycle"] == cycles[0]["t"]
+    # the Kinect's frame gate: every frame written while cycling reached the core, none replaced by the
+    # next one in OpenNI2's one-frame holder, and none waited out the gate's timeout
+    bodies = [json.loads(d)["frame_us"] for _, d in a["/core/body"]]
+    frames = [t for t, _ in a["/kinect/depth"] if t * 1e-9 > cycles[0]["t"]]
+    assert bodies == sorted(set(bodies)) and len(bodies) >= len(frames) - 1 >= 40
+    assert json.loads(a["/rig/core_wait"][0][1])["frame_gate_timeouts"] == 0
 
 
 def test_in_real_time_the_core_leads_without_a_fault(tmp_path: Path) -> None:
