@@ -5,9 +5,10 @@ Printed per size: the start-up's wall time (devices powering on, the core config
 counted), the real-time factor of the scenario part (world s / wall s from the core's first cycle; the
 median of --repeat runs), each part's share of that wall time in the median run (hil.profile, exclusive
 times of the rig's thread; "core wait" is the rig blocked at a cycle boundary for the core's answer,
-"rest of the loop" is what no part covers), the recorder's overhead (its share), the CPU time of the
-rig's and the core's processes over the scenario (on a 2-core machine they compete with each other and
-with the machine's load, printed), and the core's own figures from its `stopped` event.
+"rest of the loop" is what no part covers), the recorder's overhead (the loop's share: handing records
+to the recorder's process), the CPU time of the rig's, the core's and the recorder's processes over the
+scenario (on a 2-core machine they compete with each other and with the machine's load, printed), and
+the core's own figures from its `stopped` event.
 Targets (issue 7): >= 10x real time at 320x240, >= 5x at 640x480, recorder <= 10 %.
 """
 
@@ -48,6 +49,7 @@ class Result:
     rig_cpu: float  # s of CPU of the rig's process (every thread) over the scenario part
     loop_cpu: float  # s of CPU of the rig's own thread (the loop) over the scenario part
     core_cpu: float  # s of CPU of the core's process over the scenario part
+    recorder_cpu: float  # s of CPU of the recorder's process (hil.recorder_process) over the scenario part
     cycles: int
     timeouts: int
     stopped: dict[str, Any] | None  # the core's `stopped` event
@@ -83,19 +85,20 @@ def run(size: str, duration: float) -> Result:
             startup_wall = time.perf_counter() - t0
             assert rig.core is not None and rig.startup is not None
             rig.profile.seconds.clear()  # the profile of the scenario part alone
-            pid = rig.core.proc.pid
-            cpu0, loop0, core0 = time.process_time(), time.thread_time(), process_cpu(pid)
+            pid, rec_pid = rig.core.proc.pid, rig.recorder.pid
+            cpu0, loop0 = time.process_time(), time.thread_time()
+            core0, rec0 = process_cpu(pid), process_cpu(rec_pid)
             t1 = time.perf_counter()
             report = rig.run(duration)
             wall = time.perf_counter() - t1
             rig_cpu, loop_cpu = time.process_time() - cpu0, time.thread_time() - loop0
-            core_cpu = process_cpu(pid) - core0
+            core_cpu, rec_cpu = process_cpu(pid) - core0, process_cpu(rec_pid) - rec0
             seconds = dict(rig.profile.seconds)
         finally:
             rig.close()  # stops the core: its `stopped` event arrives
         return Result(size, report.duration - rig.origin, startup_wall, rig.startup.report.wall, wall,
-                      seconds, rig_cpu, loop_cpu, core_cpu, report.cycles_waited, len(report.core_timeouts),
-                      sink.event("stopped"), rig.core_exit)
+                      seconds, rig_cpu, loop_cpu, core_cpu, rec_cpu, report.cycles_waited,
+                      len(report.core_timeouts), sink.event("stopped"), rig.core_exit)
     finally:
         shutil.rmtree(work)
 
@@ -118,13 +121,15 @@ def show(runs: list[Result]) -> None:
     print(f"  sum of shares {sum(shares.values()) / r.wall * 100:.1f} %")
     rec = r.seconds.get("recorder", 0.0) / r.wall
     print(f"  recorder overhead {rec * 100:.1f} % of the wall time (target <= 10 %: "
-          f"{'met' if rec <= 0.10 else 'NOT met'})")
+          f"{'met' if rec <= 0.10 else 'NOT met'}): the loop's calls; its process encodes and compresses "
+          f"on another CPU ({r.recorder_cpu / r.duration * 1e3:.0f} ms of CPU per world second)")
     wait = r.seconds.get("core wait", 0.0)
     print(f"  without the core wait the rig alone would run at {r.duration / (r.wall - wait):.2f}x")
     cores, load = os.cpu_count() or 1, os.getloadavg()[0]
-    both = (r.rig_cpu + r.core_cpu) / r.wall
+    both = (r.rig_cpu + r.core_cpu + r.recorder_cpu) / r.wall
     print(f"  CPU over the scenario: rig process {r.rig_cpu:.1f} s ({r.rig_cpu / r.wall:.2f} cores), core "
-          f"process {r.core_cpu:.1f} s ({r.core_cpu / r.wall:.2f} cores); together {both:.2f} of {cores} "
+          f"process {r.core_cpu:.1f} s ({r.core_cpu / r.wall:.2f} cores), recorder process "
+          f"{r.recorder_cpu:.1f} s ({r.recorder_cpu / r.wall:.2f} cores); together {both:.2f} of {cores} "
           f"cores, machine load average {load:.2f}")
     busy = r.wall - wait  # the loop's wall time not blocked on the core
     print(f"  the rig's loop had a CPU for {r.loop_cpu / busy * 100:.0f} % of its busy wall time "

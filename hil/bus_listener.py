@@ -13,13 +13,13 @@ from typing import Any
 
 import can
 
-from hil.recorder import Recorder
+from hil.recorder import Records
 
 SHARED = ("socketcan", "socketcand", "virtual")
 
 
 class BusListener:
-    def __init__(self, options: dict[str, Any], recorder: Recorder, clock: Callable[[], float]) -> None:
+    def __init__(self, options: dict[str, Any], recorder: Records, clock: Callable[[], float]) -> None:
         self.bus = can.Bus(**options)
         self.recorder, self.clock = recorder, clock
         self.received = 0

@@ -26,7 +26,7 @@ from firmware_emulators.utm30lx import Utm30lx
 from hil.canhub import LocalNode
 from hil.clock import RealtimeClock
 from hil.delivery import Delivery
-from hil.recorder import Recorder
+from hil.recorder import Records
 from hil.truth_adapters import drive_loads, kinect
 
 
@@ -44,7 +44,7 @@ class SerialLink:
     device: SerialDevice[Any]
     port: Transport
     truth: Callable[[], Any]  # the device's truth now, from the world (held since the last physics step)
-    recorder: Recorder
+    recorder: Records
     where: str  # what the core opens: a pty path, socket://host:port, a socket path
     rx: bytes = b""
     bytes_out: int = 0

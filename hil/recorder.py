@@ -12,7 +12,7 @@ import json
 import threading
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, Protocol
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
@@ -49,6 +49,23 @@ CAN_SCHEMA = {
         "wire_time": {"type": "number", "description": "seconds the frame occupied the bus"},
     },
 }
+
+
+class Records(Protocol):
+    """What the rig's parts record through: a Recorder, or hil.recorder_process's RecorderProcess."""
+
+    def json(self, topic: str, t: float, record: Mapping[str, Any],
+             schema: Mapping[str, Any] | None = None) -> None: ...
+    def serial(self, t: float, port: str, direction: str, data: bytes, *,
+               written: float | None = None) -> None: ...
+    def can(self, t: float, arbitration_id: int, data: bytes, **flags: Any) -> None: ...
+    def depth(self, t: float, topic: str, frame_id: str, depth_mm: np.ndarray) -> None: ...
+    def laser(self, t: float, topic: str, frame_id: str, start_angle: float, end_angle: float,
+              ranges: np.ndarray) -> None: ...
+    def transform(self, t: float, parent: str, child: str, xyz: Any, quat_xyzw: Any) -> None: ...
+    def pose(self, t: float, topic: str, frame_id: str, xyz: Any, quat_xyzw: Any) -> None: ...
+    def metadata(self, name: str, data: Mapping[str, str]) -> None: ...
+    def finish(self) -> None: ...
 
 
 def ns(t: float) -> int:

@@ -39,13 +39,13 @@ from hil.delivery import Delivery
 from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs, on_time
 from hil.profile import Profile
 from hil.pty import PtyPort
-from hil.recorder import Recorder
+from hil.recorder import Records
+from hil.recorder_process import RecorderProcess
 from hil.rigfile import RigSpec
 from hil.scripted_master import Command, ScriptedMaster
 from hil.startup import StartUp, StartUpError, wait_idle
 from hil.tcp import TcpPort
 from hil.telemetry_sink import TelemetrySink
-from hil.timed_recorder import TimedRecorder
 from hil.unix_socket import UnixSocketServer
 from pybullet_world.policy import UserPolicy
 from pybullet_world.world import World
@@ -69,7 +69,7 @@ class CanRecording:
     """Hub observer -> the recorder: every frame on the wire at its bus time (the end of its frame, as a
     controller stamps it), with its wire time; a corrupted frame is recorded as the error frame it was."""
 
-    def __init__(self, recorder: Recorder) -> None:
+    def __init__(self, recorder: Records) -> None:
         self.recorder = recorder
 
     def record(self, f: BusFrame) -> None:
@@ -81,7 +81,7 @@ class CanRecording:
 class TruthCache:
     """The world's truth at the last physics step, each getter computed at most once per step."""
 
-    def __init__(self, world: World, profile: Profile, recorder: Recorder) -> None:
+    def __init__(self, world: World, profile: Profile, recorder: Records) -> None:
         self.world, self.profile, self.recorder = world, profile, recorder
         self._t = -1.0
         self._memo: dict[Any, Any] = {}
@@ -123,7 +123,7 @@ class Rig:
         self.clock = RealtimeClock(spec.lead) if spec.realtime else LockstepClock()
         mcap.parent.mkdir(parents=True, exist_ok=True)
         self.mcap = mcap
-        self.recorder = TimedRecorder(mcap, self.profile, chunk_size=spec.chunk_size)
+        self.recorder = RecorderProcess(mcap, chunk_size=spec.chunk_size, profile=self.profile)
         self._begun = False  # the scenario has begun (after the core's start-up)
         self.world = self._make_world()
         self.truth = TruthCache(self.world, self.profile, self.recorder)

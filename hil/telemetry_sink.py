@@ -15,11 +15,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hil.recorder import Recorder
+from hil.recorder import Records
 
 
 class TelemetrySink:
-    def __init__(self, path: Path, recorder: Recorder) -> None:
+    def __init__(self, path: Path, recorder: Records) -> None:
         self.path = path
         self.recorder = recorder
         with contextlib.suppress(FileNotFoundError):
