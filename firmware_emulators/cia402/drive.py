@@ -238,7 +238,6 @@ class Cia402Drive:
             power.update(stopped=(demand == 0.0 and abs(m.omega) < STOPPED_BELOW)
                          or self._reacting_for > FAULT_REACTION_TIMEOUT)
         self._check_faults(target)
-        self._publish()
 
     def _check_faults(self, target: float) -> None:
         st, m = self._ints, self.motor
@@ -283,14 +282,20 @@ class Cia402Drive:
 
     def _advance(self, to: float) -> None:
         # Between two received frames nothing writes the communication objects, so the heartbeat period
-        # and the event-driven TPDOs are read once per call, not once per tick.
+        # and the event-driven TPDOs are read once per call, not once per tick. The live objects are
+        # published when something can read them: an event-driven TPDO each tick, else once at the end
+        # (before the frame that follows, a SYNC or an SDO, is handled).
         heartbeat_ms = self._ints[HEARTBEAT]
         event_tpdos = [pdo for pdo in self.tpdos if pdo.event_driven and pdo.valid]
         nmt = self.nmt
+        ticked = False
         while self._tick_t + TICK <= to + 1e-12:
             self._tick_t += TICK
             t = self._tick_t
             self._tick()
+            ticked = True
+            if event_tpdos or self.sdo.busy:
+                self._publish()
             due = nmt.next_event()
             if due is not None and t >= due:
                 for state in nmt.poll(t, heartbeat_ms):
@@ -305,3 +310,5 @@ class Cia402Drive:
                         data = pdo.pack()
                         pdo.sent(t, data)
                         self._send(t, (pdo.cob_id, data))
+        if ticked:
+            self._publish()
