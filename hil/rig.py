@@ -53,6 +53,7 @@ from pybullet_world.world import World
 NODES = (1, 2)  # left, right (docs/can.md)
 LASER_FOV = (-3 * math.pi / 4, 3 * math.pi / 4)  # the world's 1081 rays
 START_HOLD = 0.2  # s a button press lasts
+TELEMETRY_POLL = 0.001  # s of wall time between looks at the core's telemetry socket (see run)
 
 
 @dataclass
@@ -314,6 +315,7 @@ class Rig:
         self._begun = not starting
         report = RunReport(end, {})
         clock.start()
+        last_poll = -math.inf
         while True:
             if starting:
                 assert self.core is not None and self.telemetry is not None
@@ -344,7 +346,10 @@ class Rig:
                 self._next_cycle += 1
                 continue
             self.event(t)
-            if self.telemetry is not None:
+            # the core's datagrams wait in a queue of net.unix.max_dgram_qlen (10): a look each
+            # millisecond of wall time keeps up with any rate it sends at, and costs no syscall per event
+            if self.telemetry is not None and (now := time.monotonic()) - last_poll >= TELEMETRY_POLL:
+                last_poll = now
                 with prof.part("core telemetry"):
                     self.telemetry.poll()
         for d in self.deliveries:
