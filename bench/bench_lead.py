@@ -4,11 +4,12 @@ its own process (`lead-hil run walk`), at each --depth size (the rig file's devi
 Printed per size: the start-up's wall time (devices powering on, the core configuring them: not
 counted), the real-time factor of the scenario part (world s / wall s from the core's first cycle; the
 median of --repeat runs), each part's share of that wall time in the median run (hil.profile, exclusive
-times of the rig's thread; "core wait" is the rig blocked at a cycle boundary for the core's answer,
-"rest of the loop" is what no part covers), the recorder's overhead (the loop's share: handing records
-to the recorder's process), the CPU time of the rig's, the core's and the recorder's processes over the
-scenario (on a 2-core machine they compete with each other and with the machine's load, printed), and
-the core's own figures from its `stopped` event.
+times of the rig's thread, wall and CPU: wall above CPU is the part waiting, for I/O or for a CPU;
+"core wait" is the rig blocked at a cycle boundary for the core's answer, "rest of the loop" is what no
+part covers), the recorder's overhead (the loop's share: handing records to the recorder's process),
+the CPU time of the rig's, the core's and the recorder's processes over the scenario (on a 2-core
+machine they compete with each other and with the machine's load, printed), and the core's own figures
+from its `stopped` event.
 Targets (issue 7): >= 10x real time at 320x240, >= 5x at 640x480, recorder <= 10 %.
 """
 
@@ -46,6 +47,7 @@ class Result:
     startup_core: float  # s: hil.startup's own report (the core's first byte to `cycling`)
     wall: float  # s of the scenario part
     seconds: dict[str, float]  # profile parts over the scenario part
+    cpu_seconds: dict[str, float]  # the same parts' CPU time of the rig's thread
     rig_cpu: float  # s of CPU of the rig's process (every thread) over the scenario part
     loop_cpu: float  # s of CPU of the rig's own thread (the loop) over the scenario part
     core_cpu: float  # s of CPU of the core's process over the scenario part
@@ -85,6 +87,7 @@ def run(size: str, duration: float) -> Result:
             startup_wall = time.perf_counter() - t0
             assert rig.core is not None and rig.startup is not None
             rig.profile.seconds.clear()  # the profile of the scenario part alone
+            rig.profile.cpu = True
             pid, rec_pid = rig.core.proc.pid, rig.recorder.pid
             cpu0, loop0 = time.process_time(), time.thread_time()
             core0, rec0 = process_cpu(pid), process_cpu(rec_pid)
@@ -93,11 +96,11 @@ def run(size: str, duration: float) -> Result:
             wall = time.perf_counter() - t1
             rig_cpu, loop_cpu = time.process_time() - cpu0, time.thread_time() - loop0
             core_cpu, rec_cpu = process_cpu(pid) - core0, process_cpu(rec_pid) - rec0
-            seconds = dict(rig.profile.seconds)
+            seconds, cpu_seconds = dict(rig.profile.seconds), dict(rig.profile.cpu_seconds)
         finally:
             rig.close()  # stops the core: its `stopped` event arrives
         return Result(size, report.duration - rig.origin, startup_wall, rig.startup.report.wall, wall,
-                      seconds, rig_cpu, loop_cpu, core_cpu, rec_cpu, report.cycles_waited,
+                      seconds, cpu_seconds, rig_cpu, loop_cpu, core_cpu, rec_cpu, report.cycles_waited,
                       len(report.core_timeouts), sink.event("stopped"), rig.core_exit)
     finally:
         shutil.rmtree(work)
@@ -116,8 +119,12 @@ def show(runs: list[Result]) -> None:
     print(f"  start-up (not counted): {statistics.median(x.startup_wall for x in runs):.1f} s wall from "
           f"power-on, of which the core's start-up {statistics.median(x.startup_core for x in runs):.1f} s")
     shares = {**r.seconds, "rest of the loop": max(0.0, r.wall - sum(r.seconds.values()))}
+    print("  part               share of the wall   wall / CPU ms per world second")
     for part, s in sorted(shares.items(), key=lambda kv: -kv[1]):
-        print(f"  {part:18s} {s / r.wall * 100:5.1f} %  ({s / r.duration * 1e3:6.1f} ms per world second)")
+        rest = r.loop_cpu - sum(r.cpu_seconds.values())  # the loop's CPU outside every part
+        cpu = r.cpu_seconds.get(part, rest if part == "rest of the loop" else None)
+        cpu_text = "" if cpu is None else f" / {cpu / r.duration * 1e3:6.1f}"
+        print(f"  {part:18s} {s / r.wall * 100:5.1f} %  {s / r.duration * 1e3:20.1f}{cpu_text}")
     print(f"  sum of shares {sum(shares.values()) / r.wall * 100:.1f} %")
     rec = r.seconds.get("recorder", 0.0) / r.wall
     print(f"  recorder overhead {rec * 100:.1f} % of the wall time (target <= 10 %: "
