@@ -11,7 +11,7 @@ import pytest
 
 from conftest import ROOT, project_env
 
-SHARE = re.compile(r"^  (\S.*?)\s+(\d+\.\d) %  \(\s*\d+\.\d ms per world second\)$", re.M)
+SHARE = re.compile(r"^  (\S.*?)\s+(\d+\.\d) %\s+\d+\.\d( /\s+-?\d+\.\d)?$", re.M)  # share, wall / CPU
 
 
 @pytest.mark.slow
@@ -24,7 +24,8 @@ def test_bench_lead_prints_the_real_time_factor_and_shares_that_make_the_whole()
                     out)
     assert rtf is not None, out
     assert abs(float(rtf.group(1)) - 0.5) < 0.05 and float(rtf.group(2)) > 0, out
-    shares = {name: float(v) for name, v in SHARE.findall(out)}
+    shares = {name: float(v) for name, v, _ in SHARE.findall(out)}
+    assert all(cpu for _, _, cpu in SHARE.findall(out)), out  # each part's CPU time beside its wall time
     assert {"physics", "depth", "laser", "hub", "core wait", "recorder", "emulator mti"} <= set(shares), out
     # "rest of the loop" fills the wall time up; the parts (exclusive, the rig's thread only) must not
     # exceed it: printed to 0.1 %, the rounding stays well below 1 %
