@@ -47,6 +47,7 @@ from core.readers import (
 from core.telemetry import CYCLE, EVENT, Telemetry
 from core.timebase import MASTER, TimeBase
 from core.upper_body import UpperBody
+from core.upper_body import load_kernels as load_tracker_kernels
 
 ORDER = {"imu": 0, "encoders": 1, "kinect": 2, "laser": 3, "stargazer": 4}  # equal timestamps
 # Decision: motion needs the hand (IMU, linkage), the user (Kinect) and the obstacle view (laser); a lost
@@ -163,12 +164,14 @@ class CoreApp:
             self._add(reader, 1.0 / k.rate_hz)
 
     def load_kernels(self) -> None:
-        """Compile (first run of a checkout, ~15 s) or load the EKF's numba kernels now, on a scratch
-        filter, not inside the first control cycle while every stream queues up behind it."""
+        """Compile (first run of a checkout, ~15 s for the EKF, ~20 s for the tracker) or load the EKF's and
+        the upper-body tracker's numba kernels now, on a scratch filter, not inside the first control
+        cycle (or the first depth frame) while every stream queues up behind it."""
         scratch = HandEkf(self.desc.ekf, self.desc.imu_rate_hz)
         scratch.initialise((0.5, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         scratch.predict((0.0, 0.0, 9.8), (0.0, 0.0, 0.0), 0.01)
         scratch.update((0.5, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+        load_tracker_kernels()
 
     def _add(self, reader: Reader, period: float) -> None:
         self.readers[reader.stream] = reader

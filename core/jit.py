@@ -12,3 +12,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def jit(fn: F) -> F:
     return cast(F, numba.njit(cache=True, fastmath=False)(fn))
+
+
+def jit_nogil(fn: F) -> F:
+    """`jit` that releases the GIL while the kernel runs: for kernels long enough that other threads
+    should run meanwhile."""
+    return cast(F, numba.njit(cache=True, fastmath=False, nogil=True)(fn))

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from core import upper_body_kernels as kern
+
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 
@@ -49,6 +51,10 @@ CHEST_BAND = (0.30, 0.04)  # m below the shoulder tops: the band that measures v
 MIN_CONFIDENCE = 0.35
 TOP_MARGIN = 0.08  # m: shoulders nearer than this to the picture's top edge are not measured there
 EDGE_MARGIN = 0.02  # of the width: a Kinect has no reading in its 8 (of 640) rightmost columns
+# the above for the compiled search (low, high: m above the floor, the heights where the user is looked for)
+SEARCH = kern.Search(behind=BEHIND, max_range=MAX_RANGE, max_side=MAX_SIDE, low=0.25, high=2.3,
+                     range_bin=RANGE_BIN, side_bin=SIDE_BIN, min_points=MIN_POINTS, min_width=PERSON_WIDTH[0],
+                     max_width=PERSON_WIDTH[1], max_gap=MAX_GAP, min_top=MIN_TOP)
 
 
 @dataclass(frozen=True)
@@ -110,76 +116,25 @@ class UpperBodyTracker:
                origin: tuple[int, int]) -> UpperBody:
         h, w = depth_mm.shape
         full = full or (w, h)
-        flat = depth_mm.ravel()
         rays = self.rays(full, (h, w), origin)
         t = self.translation.astype(np.float32)
-        z = flat.astype(np.float32) * np.float32(0.001)
-        x = rays[0] * z + t[0]  # dense: cheaper than gathering first
-        idx = np.flatnonzero((flat > 0) & (x < -BEHIND) & (x > -MAX_RANGE))
-        z, x = z[idx], x[idx]
-        y = rays[1, idx] * z + t[1]
-        up = rays[2, idx] * z + (t[2] - np.float32(self.floor_z))  # height above the floor
-        keep = (np.abs(y) < MAX_SIDE) & (up > 0.25) & (up < 2.3)
-        idx, x, y, up = idx[keep], x[keep], y[keep], up[keep]
-        if idx.size < MIN_POINTS:
+        cols, rows, x, y, up = kern.keep_points(np.ascontiguousarray(depth_mm), rays, t, float(self.floor_z),
+                                                origin, SEARCH)
+        if x.size < MIN_POINTS:
             return _lost(timestamp_us, "nobody behind the robot")
-        person = self._nearest_person(x, y, up)
-        if person is None:
+        person = kern.nearest_person(x, y, up, SEARCH)
+        if not person.size:
             return _lost(timestamp_us, "no person-sized shape behind the robot")
-        idx, x, y, up = idx[person], x[person], y[person], up[person]
-        cols = idx % w + origin[0]
-        rows = idx // w + origin[1]
-        return self._joints(timestamp_us, x, y, up, cols, rows.min() <= 1, full)
+        cols, rows, x, y, up = kern.take(person, cols, rows, x, y, up)
+        head_cut = bool(rows[0] <= 1)  # rows ascend (pixel order): the first is the highest
+        return self._joints(timestamp_us, x, y, up, cols, head_cut, full)
 
-    def _nearest_person(self, x: F32, y: F32, up: F32) -> NDArray[np.bool_] | None:
-        """Mask of the nearest cluster that is person-sized: contiguous occupied range bins, then the
-        contiguous lateral run nearest the robot's axis."""
-        rbin = ((-x - BEHIND) / RANGE_BIN).astype(np.int64)
-        counts = np.bincount(rbin)
-        occupied = counts >= MIN_POINTS
-        start = 0
-        while start < counts.size:
-            if not occupied[start]:
-                start += 1
-                continue
-            end = start
-            while end + 1 < counts.size and occupied[end + 1]:
-                end += 1
-            # bins with a few points next to the cluster (edges, arms) belong to it too
-            lo, hi = max(start - 1, 0), end + 1
-            sel = (rbin >= lo) & (rbin <= hi)
-            mask = self._lateral_person(y, up, sel)
-            if mask is not None:
-                return mask
-            start = end + 1
-        return None
-
-    def _lateral_person(self, y: F32, up: F32, sel: NDArray[np.bool_]) -> NDArray[np.bool_] | None:
-        ybin = ((y + MAX_SIDE) / SIDE_BIN).astype(np.int64)
-        counts = np.bincount(ybin[sel], minlength=int(2 * MAX_SIDE / SIDE_BIN) + 1)
-        occupied = counts > 2
-        runs: list[tuple[int, int]] = []
-        for k in np.flatnonzero(occupied):
-            if runs and k - runs[-1][1] <= MAX_GAP + 1:
-                runs[-1] = (runs[-1][0], int(k))
-            else:
-                runs.append((int(k), int(k)))
-        centre = MAX_SIDE / SIDE_BIN
-        for a, b in sorted(runs, key=lambda r: min(abs(r[0] - centre), abs(r[1] - centre))):
-            width = (b - a + 1) * SIDE_BIN
-            if not PERSON_WIDTH[0] <= width <= PERSON_WIDTH[1]:
-                continue
-            mask = sel & (ybin >= a) & (ybin <= b)
-            if np.count_nonzero(mask) >= MIN_POINTS and float(np.percentile(up[mask], 99)) >= MIN_TOP:
-                return mask
-        return None
-
-    def _joints(self, ts: int, x: F32, y: F32, up: F32, cols: NDArray[np.int64], head_cut: bool,
+    def _joints(self, ts: int, x: F32, y: F32, up: F32, cols: NDArray[np.int32], head_cut: bool,
                 full: tuple[int, int]) -> UpperBody:
         top = float(up.max())
-        shoulder_top = _shoulder_top(x, y, up, top)
-        if shoulder_top is None:
-            at_side = _at_side(cols, full[0])
+        shoulder_top = kern.shoulder_top(x, y, up, top, HEAD_WIDTH, NECK_RADIUS)
+        if math.isnan(shoulder_top):
+            at_side = _at_side(int(cols.min()), int(cols.max()), full[0])
             return _lost(ts, "the user's shoulders leave the field of view" if at_side else
                          "no shoulders in the picture")
         shoulders_cut = head_cut and shoulder_top > top - TOP_MARGIN
@@ -189,32 +144,29 @@ class UpperBodyTracker:
         elif self.shoulder_height is not None:
             shoulder_top = max(shoulder_top, self.shoulder_height)
 
+        # The points the joints are read from: the chest, the band just under the shoulder tops, the head.
+        chest, band, above = kern.height_bands(
+            x, y, up, cols, (shoulder_top - CHEST_BAND[0], shoulder_top - CHEST_BAND[1]),
+            (shoulder_top - 0.12, shoulder_top), shoulder_top + 0.04)
+
         # The chest's front, in the top view: the nearest point of each 2 cm lateral slice, fitted by a
         # line over the middle of the chest (the arms and a turned body's side stay out of it).
-        chest = (up > shoulder_top - CHEST_BAND[0]) & (up <= shoulder_top - CHEST_BAND[1])
-        if np.count_nonzero(chest) < MIN_POINTS:
+        n_chest = chest[0].size
+        if n_chest < MIN_POINTS:
             return _lost(ts, "the chest is hidden")
-        fit = _front_line(x[chest], y[chest])
-        if fit is None:
+        a0, slope = kern.front_line(*chest)
+        if math.isnan(slope):
             return _lost(ts, "the chest is hidden")
-        a0, slope = fit
         ax = np.array([slope, 1.0]) / math.hypot(slope, 1.0)  # shoulder axis, to the robot's left
         normal = np.array([-ax[1], ax[0]])  # horizontal, away from the robot (its x is negative)
 
         # Shoulder ends along that axis, in the band just under the shoulder tops.
-        band = (up > shoulder_top - 0.12) & (up <= shoulder_top)
-        if _at_side(cols[band], full[0]):
-            return _lost(ts, "the user's shoulders leave the field of view")
         origin = np.array([a0, 0.0])  # a point of the chest's front line
-        sb = (x[band] - origin[0]) * ax[0] + (y[band] - origin[1]) * ax[1]
-        # the ends of each 2 cm slice, medians over the slices: robust to how densely an end is seen
-        sl = ((shoulder_top - up[band]) / 0.02).astype(np.int64)
-        lo = np.full(int(sl.max()) + 1, np.inf, dtype=np.float32)
-        hi = np.full(lo.size, -np.inf, dtype=np.float32)
-        np.minimum.at(lo, sl, sb)
-        np.maximum.at(hi, sl, sb)
-        seen = np.isfinite(lo)
-        s_lo, s_hi = float(np.median(lo[seen])), float(np.median(hi[seen]))
+        if not band[0].size:  # only under a kept shoulder height above the whole user; raised before too
+            raise ValueError("no point in the shoulder band")
+        col_lo, col_hi, s_lo, s_hi = kern.shoulder_band(*band, shoulder_top, (a0, 0.0), (ax[0], ax[1]))
+        if _at_side(col_lo, col_hi, full[0]):
+            return _lost(ts, "the user's shoulders leave the field of view")
         z_sh = shoulder_top - SHOULDER_DROP + self.floor_z
 
         def on_body(along: float, height: float) -> F64:
@@ -241,66 +193,34 @@ class UpperBodyTracker:
         fy = full[1] / (2.0 * math.tan(self.fov[1] / 2.0))
         chest_width = s_left - s_right
         expected = chest_width * (CHEST_BAND[0] - CHEST_BAND[1]) * fx * fy / (rng * rng)
-        confidence = float(min(1.0, np.count_nonzero(chest) / max(expected, 1.0)))
+        confidence = float(min(1.0, n_chest / max(expected, 1.0)))
         if shoulders_cut and self.shoulder_height is None:
             confidence *= 0.5  # shoulders at the picture's top and never seen whole: a guessed height
         if confidence < MIN_CONFIDENCE:
             return _lost(ts, "the user is hidden", confidence)
 
         head = None
-        above = up > shoulder_top + 0.04
-        if not head_cut and np.count_nonzero(above) >= MIN_POINTS:
-            hs = (x[above] - origin[0]) * ax[0] + (y[above] - origin[1]) * ax[1]
-            hn = (x[above] - origin[0]) * normal[0] + (y[above] - origin[1]) * normal[1]
-            p = origin + float(np.median(hs)) * ax + (float(np.percentile(hn, 5)) + HEAD_RADIUS) * normal
+        if not head_cut and above[0].size >= MIN_POINTS:
+            along, front = kern.head_centre(*above, (a0, 0.0), (ax[0], ax[1]), (normal[0], normal[1]))
+            p = origin + along * ax + (front + HEAD_RADIUS) * normal
             head = np.array([p[0], p[1], top - HEAD_RADIUS + self.floor_z])
         return UpperBody(ts, True, "", confidence, left, right, torso, head, rng)
 
 
-def _shoulder_top(x: F32, y: F32, up: F32, top: float) -> float | None:
-    """Height of the shoulders' top: scanning down from `top` in 2 cm slices, the first slice wider than a
-    head, refined to its highest point away from the neck's axis. None if no slice is that wide."""
-    upper = up > top - 0.6  # the shoulders are within 0.6 m of the top
-    ux, uy, uu = x[upper], y[upper], up[upper]
-    sl = ((top - uu) / 0.02).astype(np.int64)
-    n = int(sl.max()) + 1
-    extent = np.zeros(n, dtype=np.float32)  # squared diagonal of each slice's top view
-    for coord in (ux, uy):
-        lo = np.full(n, np.inf, dtype=np.float32)
-        hi = np.full(n, -np.inf, dtype=np.float32)
-        np.minimum.at(lo, sl, coord)
-        np.maximum.at(hi, sl, coord)
-        extent += (hi - lo) ** 2
-    # the diagonal, not the lateral extent, so that a turned user's shoulders count as wide
-    wide = np.flatnonzero((np.bincount(sl, minlength=n) >= 5) & (extent > HEAD_WIDTH**2))
-    if not wide.size:
-        return None
-    k = int(wide[0])
-    neck = sl < k
-    hx = float(np.median(ux[neck] if neck.any() else ux))
-    hy = float(np.median(uy[neck] if neck.any() else uy))
-    near = (sl >= k - 2) & (sl <= k) & ((ux - hx) ** 2 + (uy - hy) ** 2 > NECK_RADIUS**2)
-    return float(uu[near].max()) if near.any() else top - 0.02 * k
-
-
-def _at_side(cols: NDArray[np.int64], width: int) -> bool:
+def _at_side(first_col: int, last_col: int, width: int) -> bool:
     margin = max(2, math.ceil(EDGE_MARGIN * width))
-    return bool(cols.min() < margin or cols.max() >= width - margin)
+    return first_col < margin or last_col >= width - margin
 
 
-def _front_line(x: F32, y: F32) -> tuple[float, float] | None:
-    """(a, b) of the line x = a + b y through the front-most point of each lateral slice of the middle
-    60% of the chest; slices far off the first fit (an arm held in front) are left out of the second."""
-    sl = ((y - y.min()) / 0.02).astype(np.int64)
-    front = np.full(int(sl.max()) + 1, -np.inf, dtype=np.float32)
-    np.maximum.at(front, sl, x)
-    ys = y.min() + 0.02 * (np.arange(front.size) + 0.5)
-    n = front.size
-    mid = np.isfinite(front) & (np.arange(n) >= 0.2 * n) & (np.arange(n) <= 0.8 * n)
-    if np.count_nonzero(mid) < 4:
-        return None
-    b, a = np.polyfit(ys[mid], front[mid], 1)
-    good = mid & (np.abs(front - (a + b * ys)) < 0.03)
-    if np.count_nonzero(good) >= 4:
-        b, a = np.polyfit(ys[good], front[good], 1)
-    return float(a), float(b)
+def load_kernels() -> None:
+    """Compile (first run of a checkout, ~20 s) or load the tracker's numba kernels now, not on the first
+    frame: each gets one point of the argument types track() gives it (types, not values, are compiled)."""
+    depth, rays, t = np.zeros((1, 1), np.uint16), np.zeros((3, 1), np.float32), np.zeros(3, np.float32)
+    cols, rows, x, y, up = kern.keep_points(depth, rays, t, 0.0, (0, 0), SEARCH)
+    p, c = np.zeros(1, np.float32), np.zeros(1, np.int32)
+    kern.take(kern.nearest_person(p, p, p, SEARCH), cols, rows, x, y, up)
+    kern.shoulder_top(p, p, p, 0.0, HEAD_WIDTH, NECK_RADIUS)
+    kern.height_bands(p, p, p, c, (0.0, 0.0), (0.0, 0.0), 0.0)
+    kern.front_line(p, p)
+    kern.shoulder_band(p, p, p, c, 0.0, (0.0, 0.0), (1.0, 0.0))
+    kern.head_centre(p, p, (0.0, 0.0), (1.0, 0.0), (0.0, 1.0))
