@@ -214,13 +214,15 @@ def _at_side(first_col: int, last_col: int, width: int) -> bool:
 
 def load_kernels() -> None:
     """Compile (first run of a checkout, ~20 s) or load the tracker's numba kernels now, not on the first
-    frame: each gets one point of the argument types track() gives it (types, not values, are compiled)."""
-    depth, rays, t = np.zeros((1, 1), np.uint16), np.zeros((3, 1), np.float32), np.zeros(3, np.float32)
-    cols, rows, x, y, up = kern.keep_points(depth, rays, t, 0.0, (0, 0), SEARCH)
-    p, c = np.zeros(1, np.float32), np.zeros(1, np.int32)
-    kern.take(kern.nearest_person(p, p, p, SEARCH), cols, rows, x, y, up)
-    kern.shoulder_top(p, p, p, 0.0, HEAD_WIDTH, NECK_RADIUS)
-    kern.height_bands(p, p, p, c, (0.0, 0.0), (0.0, 0.0), 0.0)
-    kern.front_line(p, p)
-    kern.shoulder_band(p, p, p, c, 0.0, (0.0, 0.0), (1.0, 0.0))
-    kern.head_centre(p, p, (0.0, 0.0), (1.0, 0.0), (0.0, 1.0))
+    frame: each gets the argument types track() gives it (types, not values, are what is compiled), and
+    one point 1 m behind the robot, 1 m above the floor."""
+    depth, rays = np.zeros((1, 1), np.uint16), np.zeros((3, 1), np.float32)
+    kern.keep_points(depth, rays, np.zeros(3, np.float32), 0.0, (0, 0), SEARCH)
+    x, y, up = np.full(1, -1.0, np.float32), np.zeros(1, np.float32), np.ones(1, np.float32)
+    c = np.zeros(1, np.int32)
+    kern.take(kern.nearest_person(x, y, up, SEARCH), c, c, x, y, up)
+    kern.shoulder_top(x, y, up, 1.0, HEAD_WIDTH, NECK_RADIUS)
+    kern.height_bands(x, y, up, c, (0.7, 0.96), (0.88, 1.0), 1.04)
+    kern.front_line(x, y)
+    kern.shoulder_band(x, y, up, c, 1.0, (-1.0, 0.0), (0.0, 1.0))
+    kern.head_centre(x, y, (-1.0, 0.0), (0.0, 1.0), (-1.0, 0.0))

@@ -6,6 +6,8 @@ In numpy the tracker made dozens of temporaries the size of the frame or of the 
 loops make few temporaries and release the GIL, so the core's other reader threads run meanwhile.
 Where numpy computed in float32 these do too, with each Python float rounded to float32 as numpy rounds
 it against a float32 array, so they keep the same points, slices and decisions.
+numba checks no index: the few a kernel computes from data are checked where they are made, so that a
+bad input (points outside the search box, say) raises instead of writing past an array.
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ def keep_points(depth: NDArray[np.uint16], rays: F32, t: F32, floor_z: float, or
     y and height above the floor. rays: (3, h*w), the base-frame direction per metre of depth.
     A row at a time: its points and tests vectorise (no branch per test), then the kept ones are copied."""
     h, w = depth.shape
+    if rays.shape != (3, h * w) or t.size != 3:
+        raise ValueError("rays must be (3, h*w) and t (3,)")
     cols, rows = np.empty(h * w, np.int32), np.empty(h * w, np.int32)  # int32: less to write
     x, y, up = np.empty(h * w, np.float32), np.empty(h * w, np.float32), np.empty(h * w, np.float32)
     near, far, side = np.float32(-s.behind), np.float32(-s.max_range), np.float32(s.max_side)
@@ -77,8 +81,9 @@ def keep_points(depth: NDArray[np.uint16], rays: F32, t: F32, floor_z: float, or
 @jit_nogil
 def nearest_person(x: F32, y: F32, up: F32, s: Search) -> I64:
     """Indices of the nearest cluster that is person-sized (empty if none): contiguous occupied range bins,
-    then the contiguous lateral run nearest the robot's axis. The points are counted once, per (range
-    bin, side bin); only the percentile of a candidate's heights goes back to them."""
+    then the contiguous lateral run nearest the robot's axis. The points (inside the search box, as
+    keep_points gives them) are counted once, per (range bin, side bin); only the percentile of a
+    candidate's heights goes back to them."""
     if x.size == 0:
         return np.empty(0, np.int64)
     rbin, ybin, rmax, ymax = _bins(x, y, s)
@@ -108,11 +113,13 @@ def _bins(x: F32, y: F32, s: Search) -> tuple[I32, I32, np.int32, np.int32]:
     rbin, ybin = np.empty(x.size, np.int32), np.empty(x.size, np.int32)
     behind, range_bin = np.float32(s.behind), np.float32(s.range_bin)
     side, side_bin = np.float32(s.max_side), np.float32(s.side_bin)
-    rmax = ymax = np.int32(0)
+    rmax = ymax = lowest = np.int32(0)
     for i in range(x.size):
         rbin[i] = np.int32((-x[i] - behind) / range_bin)
         ybin[i] = np.int32((y[i] + side) / side_bin)
-        rmax, ymax = max(rmax, rbin[i]), max(ymax, ybin[i])
+        rmax, ymax, lowest = max(rmax, rbin[i]), max(ymax, ybin[i]), min(lowest, rbin[i], ybin[i])
+    if lowest < 0:
+        raise ValueError("points outside the search box (nearer than behind, or beyond max_side)")
     return rbin, ybin, rmax, ymax
 
 
@@ -225,7 +232,9 @@ def slice_extremes(sl: NDArray[np.integer], v: NDArray[np.floating], n: int) -> 
         return counts, lo, hi
     k, run, a, b = sl[0], 0, v[0], v[0]
     for i in range(sl.size):
-        if sl[i] != k:
+        if sl[i] != k or i == 0:
+            if not 0 <= sl[i] < n:
+                raise IndexError("a slice outside 0..n-1")
             counts[k], lo[k], hi[k] = counts[k] + run, min(lo[k], a), max(hi[k], b)
             k, run, a, b = sl[i], 0, v[i], v[i]
         run, a, b = run + 1, min(a, v[i]), max(b, v[i])
