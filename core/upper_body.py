@@ -162,8 +162,8 @@ class UpperBodyTracker:
 
         # Shoulder ends along that axis, in the band just under the shoulder tops.
         origin = np.array([a0, 0.0])  # a point of the chest's front line
-        if not band[0].size:  # only when a kept shoulder height is above the user; numpy's min() raised too
-            raise ValueError("no point in the shoulder band")
+        if not band[0].size:  # a kept shoulder height above this user: forget it (track() does)
+            return _lost(ts, "the shoulders are not at the height kept for them")
         col_lo, col_hi, s_lo, s_hi = kern.shoulder_band(*band, shoulder_top, (a0, 0.0), (ax[0], ax[1]))
         if _at_side(col_lo, col_hi, full[0]):
             return _lost(ts, "the user's shoulders leave the field of view")

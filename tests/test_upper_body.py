@@ -93,6 +93,16 @@ def test_the_shoulder_height_seen_farther_away_serves_when_the_user_comes_close(
     assert tracker.shoulder_height is None
 
 
+def test_a_kept_shoulder_height_above_the_user_is_forgotten_not_raised() -> None:
+    """It raised (no point in the shoulder band) frame after frame, since the height was never cleared."""
+    tracker = UpperBodyTracker(R, T, (HFOV, VFOV), FLOOR)
+    near = scene_depth(person.Pose(-0.6, 0.0, 0.0, FLOOR))  # the shoulders reach the picture's top edge
+    tracker.shoulder_height = 1.6  # kept from frames of someone taller: above what is seen of this one
+    lost = tracker.track(near, 0)
+    assert not lost.tracked and "height kept" in lost.reason and tracker.shoulder_height is None
+    assert tracker.track(near, 1).tracked  # the next frame starts afresh
+
+
 def test_confidence_falls_monotonically_as_a_board_rises_in_front(tracker: UpperBodyTracker) -> None:
     pose = person.Pose(-1.2, 0.0, 0.0, FLOOR)
     confidences = []
