@@ -54,6 +54,7 @@ NODES = (1, 2)  # left, right (docs/can.md)
 LASER_FOV = (-3 * math.pi / 4, 3 * math.pi / 4)  # the world's 1081 rays
 START_HOLD = 0.2  # s a button press lasts
 TELEMETRY_POLL = 0.001  # s of wall time between looks at the core's telemetry socket (see run)
+PORT_POLL = 0.001  # s of wall time between reads of the ports while cycling (see serial_step)
 
 
 @dataclass
@@ -145,6 +146,7 @@ class Rig:
         self.origin = 0.0  # world time from which a run's duration counts (see run)
         self._frame_gate = False  # lockstep with the core: a Kinect frame waits for the last one's body
         self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
+        self._last_port_poll = -math.inf
         self.frame_gate_timeouts = 0
         self.startup: StartUp | None = None
         self.core_exit: int | None = None
@@ -389,6 +391,12 @@ class Rig:
         """Poll every port, step the devices that are due, write their emissions in time order across
         devices (ties by device order); how many were written."""
         out = []
+        # a port is read at most once per PORT_POLL of wall time while cycling: a host's bytes wait that
+        # much longer, and the loop makes no failed read per port and event (start-up reads every time)
+        now = time.monotonic()
+        poll = self.stagger or now - self._last_port_poll >= PORT_POLL
+        if poll:
+            self._last_port_poll = now
         for i, link in enumerate(self.links):
             # OpenNI2 keeps only a stream's newest frame: one written before the core has taken the last
             # would replace it in some runs and not in others. The core publishes each frame's body
@@ -400,7 +408,8 @@ class Rig:
                     if not self.telemetry.wait_frame(link.last_frame_us, self.spec.core_timeout):
                         self.frame_gate_timeouts += 1
             with self.profile.part(f"emulator {link.name}"):
-                link.poll(t)
+                if poll:
+                    link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
         out.sort(key=lambda x: (x[0], x[1]))
