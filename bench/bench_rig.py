@@ -5,11 +5,11 @@
    hil.profile, exclusive times) in the median run, at each --depth size.
 2. Real time: the MTi's period as a host process sees it (wall time of each MTData message's arrival
    at the pty's other end, first second of measurement skipped): median period, p50/p90/p99/max of
-   |period - 10 ms|. For the rig with its delivery (the loop `lead` ahead, hil.delivery's writer thread
-   sending each emission at its device time), the old way (no lead, the loop sleeps to each event and
-   writes when it gets there), the MTi alone under hil.realtime; each with the host an ordinary process
-   and under SCHED_FIFO (the host's own wake-ups are part of what it sees); and the bare 10 ms wake-up
-   loops (bench_wakeup.py).
+   |period - 10 ms|. For the rig with its delivery (the loop `lead` ahead, hil.delivery_process's
+   worker processes sending each emission at its device time), the old way (no lead, the loop sleeps to
+   each event and writes when it gets there), the MTi alone under hil.realtime (a worker too); each with
+   the host an ordinary process and under SCHED_FIFO (the host's own wake-ups are part of what it sees);
+   and the bare 10 ms wake-up loops (bench_wakeup.py).
 The machine is shared: quote the figures with its load (printed).
 """
 
@@ -66,9 +66,10 @@ print(json.dumps(stamps))
 
 def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered: bool = True,
         lead: float | None = None,
-        host: str = "") -> tuple[Rig, RunReport, float, list[float], list[float], int]:
+        host: str = "") -> tuple[Rig, RunReport, float, list[float], list[float], int, bool]:
     """One run of the rig alone (a scripted master, no core): the rig, its report, wall time, the host's
-    arrival stamps, the writers' lateness (s) and how many emissions reached them after their time."""
+    arrival stamps, the writers' lateness (s), how many emissions reached them after their time and
+    whether every writer ran under SCHED_FIFO."""
     spec = rigfile.load(duration=duration, realtime=realtime, core=False)
     if lead is not None:
         spec = dataclasses.replace(spec, lead=lead)
@@ -78,7 +79,7 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
         if not delivered:
             for d in rig.deliveries:
                 d.close()
-            rig.deliveries, rig.clock.lead = [], 0.0  # as before hil.delivery: the loop sleeps to each
+            rig.deliveries, rig.clock.lead = [], 0.0  # as before the workers: the loop sleeps to each
             for link in rig.links:                     # event and writes when it gets there
                 link.send = None
         proc = None
@@ -91,12 +92,13 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
         wall = time.perf_counter() - t0
         writers = [x for dl in rig.deliveries for x in dl.lateness]
         handed_late = sum(dl.handed_late for dl in rig.deliveries)
+        fifo = bool(rig.deliveries) and all(dl.fifo for dl in rig.deliveries)
         hosts.close()
         stamps = json.loads(proc.communicate(timeout=duration + 30)[0]) if proc is not None else []
     finally:
         rig.close()
         shutil.rmtree(work)
-    return rig, report, wall, stamps, writers, handed_late
+    return rig, report, wall, stamps, writers, handed_late, fifo
 
 
 def mti_host(path: str, seconds: float, priority: str) -> subprocess.Popen[str]:
@@ -172,13 +174,14 @@ def main() -> None:
     leads = [None, *(float(x) for x in args.leads.split(",") if x)]
     for host in ("ordinary", "fifo"):
         for lead in leads:
-            rig, report, _, stamps, writers, handed_late = run(True, d, lead=lead, host=host)
+            rig, report, _, stamps, writers, handed_late, fifo = run(True, d, lead=lead, host=host)
             w = np.array(writers) * 1e3
             print(f"  rig, delivered (lead {rig.spec.lead * 1e3:.0f} ms), {host} host: {jitter(stamps)}; "
                   f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock; the "
-                  f"writers' lateness p50 {np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
+                  f"writers ({'SCHED_FIFO' if fifo else 'ordinary priority'}) lateness p50 "
+                  f"{np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
                   f"{handed_late} of {len(w)} emissions handed to them after their time")
-        _, report, _, stamps, _, _ = run(True, d, delivered=False, host=host)
+        _, report, _, stamps, _, _, _ = run(True, d, delivered=False, host=host)
         print(f"  rig, old way (no lead, the loop writes), {host} host: {jitter(stamps)}; "
               f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind")
         print(f"  MTi alone (hil.realtime, delivered), {host} host: {jitter(alone(d, host))}")

@@ -3,7 +3,8 @@
 Ways of waiting, all in this one process, run in turns of 2 s (so the machine's load falls on each
 alike): sleep alone or sleep and spin the last 0.3 ms (hil.delivery.wait_until), as an ordinary thread
 (SCHED_OTHER) or under SCHED_FIFO; and the FIFO waiter while another thread of the process is busy in
-Python (as the rig's loop is), with Python's default 5 ms switch interval and with hil.delivery's.
+Python (as the rig's loop is), with Python's default 5 ms switch interval and with 0.2 ms (what the
+rig's writer thread used before the writes moved to a process of their own, hil.delivery_process).
 Prints lateness p50/p90/p99/max per way and each p99 as a ratio of the ordinary sleep's; then the
 gaps a FIFO thread that only spins sees in its own clock reads (the CPU taken from the whole machine).
 """
@@ -21,11 +22,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hil.delivery import SWITCH_INTERVAL, realtime_priority, wait_until
+from hil.delivery import realtime_priority, wait_until
 
 PERIOD = 0.01
 TURN = 2.0  # s per way per round
 SPIN_TURN = 0.5  # s per round of the FIFO spinner (it holds a whole core)
+SWITCH_INTERVAL = 0.0002  # s: the holder of the interpreter lock is asked to let go after this long
 
 
 def waker(fifo: bool, spin: bool, seconds: float, out: list[float]) -> None:

@@ -3,8 +3,8 @@
 A pair never reads a clock: `poll(t)` takes what the host sent by rig time t, `step(t)` hands the
 emulator that and returns its emissions (stamped with their own device time); the rig writes them in
 time order across all devices (`write`), and the recorder gets each chunk at its device time. In real
-time `on_time` hands the port writes to writer threads (hil.delivery) that send each chunk at the wall
-time of its device time; what is recorded, and when, does not change.
+time `on_time` hands the port writes to delivery workers (hil.delivery_process) that send each chunk at
+the wall time of its device time; what is recorded, and when, does not change.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from firmware_emulators.serial_device import Emission, SerialDevice
 from firmware_emulators.utm30lx import Utm30lx
 from hil.canhub import LocalNode
 from hil.clock import RealtimeClock
-from hil.delivery import Delivery
+from hil.delivery_process import DeliveryProcess, Outlet
 from hil.recorder import Recorder
 from hil.truth_adapters import drive_loads, kinect
 
@@ -33,6 +33,7 @@ from hil.truth_adapters import drive_loads, kinect
 class Transport(Protocol):
     def read(self, limit: int = 65536) -> bytes: ...
     def write(self, data: bytes) -> int: ...
+    def deliver_by(self, worker: DeliveryProcess) -> Outlet: ...
     def close(self) -> None: ...
 
 
@@ -48,7 +49,7 @@ class SerialLink:
     where: str  # what the core opens: a pty path, socket://host:port, a socket path
     rx: bytes = b""
     bytes_out: int = 0
-    send: Callable[[Emission], object] | None = None  # real time: to a writer thread (default: at once)
+    send: Callable[[Emission], object] | None = None  # real time: to a delivery worker (default: at once)
 
     def poll(self, t: float) -> None:
         data = self.port.read()
@@ -145,22 +146,22 @@ class DriveNode:
         return self.drive.truth().torque
 
 
-def on_time(links: list[SerialLink], clock: RealtimeClock) -> list[Delivery]:
-    """Real time: each link's writes go to a writer thread that sends them at `clock.wall(e.t)`. The
-    Kinect has its own (a frame's send blocks until the host has taken it; no serial line waits on it)."""
-    threads: dict[bool, Delivery] = {}
+def on_time(links: list[SerialLink], clock: RealtimeClock) -> list[DeliveryProcess]:
+    """Real time: each link's writes go to a delivery worker that sends them at `clock.wall(e.t)`. The
+    Kinect has its own: a depth frame (150-600 KB) takes a worker a while to take in and send on, which
+    no serial line should wait for."""
+    workers: dict[bool, DeliveryProcess] = {}
     for link in links:
         kinect = isinstance(link, KinectLink)
-        if kinect not in threads:
-            threads[kinect] = Delivery("kinect" if kinect else "serial lines")
-        link.send = _sender(threads[kinect], clock, link.port.write)
-    return list(threads.values())
+        if kinect not in workers:
+            workers[kinect] = DeliveryProcess("kinect" if kinect else "serial lines")
+        link.send = _sender(workers[kinect], clock, link.port.deliver_by(workers[kinect]))
+    return list(workers.values())
 
 
-def _sender(delivery: Delivery, clock: RealtimeClock,
-            write: Callable[[bytes], object]) -> Callable[[Emission], None]:
+def _sender(worker: DeliveryProcess, clock: RealtimeClock, outlet: Outlet) -> Callable[[Emission], None]:
     def send(e: Emission) -> None:
-        delivery.submit(clock.wall(e.t), write, e.data)
+        worker.submit(clock.wall(e.t), outlet, e.data)
     return send
 
 

@@ -11,6 +11,9 @@ import termios
 import tty
 from pathlib import Path
 
+from hil.delivery_process import DeliveryProcess, Outlet
+from hil.delivery_sink import SinkSpec
+
 
 class PtyPort:
     """One pty pair. `slave_path` is what a host opens as its serial port.
@@ -29,6 +32,7 @@ class PtyPort:
         self.slave_path = os.ttyname(self._slave)
         self.link: Path | None = None
         self.tx_dropped = 0  # bytes the device sent that no host read in time (overrun)
+        self.outlet: Outlet | None = None  # real time: a delivery worker writes the output
         if link is not None:
             self.make_link(link)
 
@@ -70,7 +74,15 @@ class PtyPort:
         self.tx_dropped += len(data) - n
         return n
 
+    def deliver_by(self, worker: DeliveryProcess) -> Outlet:
+        """From now on `worker` writes this port's output, as `write` does (a host sees the line hang up
+        only once both have closed the master)."""
+        self.outlet = worker.outlet(SinkSpec(self.slave_path), self.master, self)
+        return self.outlet
+
     def close(self) -> None:
+        if self.outlet is not None:
+            self.outlet.close()
         if self.link is not None:
             with contextlib.suppress(FileNotFoundError):
                 self.link.unlink()

@@ -1,7 +1,7 @@
 """Real-time runners for benches, paced by the wall clock: a serial emulator on a byte transport, CAN
 emulators on a python-can bus. The serial runner works as the rig does in real time: it steps the
-device `lead` ahead of the wall clock and a writer thread (hil.delivery) sends each emission at its
-own device time."""
+device `lead` ahead of the wall clock and a delivery worker (hil.delivery_process) sends each emission
+at its own device time."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ import can
 
 from firmware_emulators.can_device import CanDevice, CanFrame
 from firmware_emulators.serial_device import SerialDevice
-from hil.delivery import LEAD, Delivery
+from hil.delivery import LEAD
+from hil.delivery_process import DeliveryProcess, Outlet
 
 MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
 
@@ -23,7 +24,7 @@ MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
 class ByteTransport(Protocol):
     def fileno(self) -> int: ...
     def read(self, limit: int = 65536) -> bytes: ...
-    def write(self, data: bytes) -> int: ...
+    def deliver_by(self, worker: DeliveryProcess) -> Outlet: ...
 
 
 def run_serial_realtime(
@@ -40,12 +41,13 @@ def run_serial_realtime(
 
     `truth(t)` gives the scripted physical state at harness time t (seconds since start). The device is
     stepped `lead` ahead of `clock`, so a host's bytes are answered `lead` after they arrive (plus at most
-    `max_wait`); emissions leave at time.monotonic() of their device time, written by a Delivery.
+    `max_wait`); emissions leave at time.monotonic() of their device time, written by a delivery worker.
     """
     t0 = clock()
     epoch = time.monotonic()  # device time 0 on the writer's clock (`clock` may be a test's)
-    delivery = Delivery(f"{type(device).__name__} writer")
+    delivery = DeliveryProcess(f"{type(device).__name__} writer")
     try:
+        outlet = transport.deliver_by(delivery)
         while not stop.is_set():
             now = clock() - t0
             due = device.next_event()
@@ -61,10 +63,10 @@ def run_serial_realtime(
                     break
                 device.set_truth(truth(due))
                 for emission in device.step(due, b""):
-                    delivery.submit(epoch + emission.t, transport.write, emission.data)
+                    delivery.submit(epoch + emission.t, outlet, emission.data)
             device.set_truth(truth(ahead))
             for emission in device.step(ahead, rx):
-                delivery.submit(epoch + emission.t, transport.write, emission.data)
+                delivery.submit(epoch + emission.t, outlet, emission.data)
     finally:
         delivery.close()
 

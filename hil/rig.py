@@ -35,7 +35,7 @@ from hil.canhub import BusFrame, CanHub, Fate, bus_config
 from hil.clock import LockstepClock, RealtimeClock
 from hil.core_process import CoreProcess
 from hil.cycle_wait import CycleWait
-from hil.delivery import Delivery
+from hil.delivery_process import DeliveryProcess
 from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs, on_time
 from hil.profile import Profile
 from hil.pty import PtyPort
@@ -134,7 +134,7 @@ class Rig:
         self.master: ScriptedMaster | None = None
         self.cycle_wait: CycleWait | None = None
         self.listener: BusListener | None = None  # a real bus, recorded
-        self.deliveries: list[Delivery] = []  # real time: the writer threads (hil.delivery)
+        self.deliveries: list[DeliveryProcess] = []  # real time: the delivery workers
         self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
         self._next_truth = 0.0  # world truth is recorded at the control rate
         self._next_cycle = 1  # the next control cycle the core must answer (core wait)

@@ -42,7 +42,7 @@ class RigSpec:
     pace: float
     duration: float
     realtime: bool
-    lead: float  # real time: s the loop runs ahead of the wall clock (hil.delivery writes on time)
+    lead: float  # real time: s the loop runs ahead of the wall clock (a delivery worker writes on time)
     wait_for_core: bool
     core_timeout: float
     cycle_lag: float  # s after T_k at which a lockstep rig waits for the core's cycle k (see rig.toml)

@@ -11,7 +11,9 @@ import fcntl
 import socket
 import struct
 import termios
-import threading
+
+from hil.delivery_process import DeliveryProcess, Outlet
+from hil.delivery_sink import SinkSpec
 
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 
@@ -32,7 +34,14 @@ class TcpPort:
         self.max_pending = max_pending
         self.tx_dropped = 0
         self.connections = 0
-        self._lock = threading.Lock()  # in real time the rig reads and its writer thread writes
+        self.outlet: Outlet | None = None  # real time: a delivery worker writes to the host
+
+    def deliver_by(self, worker: DeliveryProcess) -> Outlet:
+        """From now on `worker` writes what goes to the host, as `write` does (its bytes waiting there);
+        each host's connection is handed to it when accepted."""
+        spec = SinkSpec("tcp {}:{}".format(*self.address), socket=True, max_pending=self.max_pending)
+        self.outlet = worker.outlet(spec, None if self._client is None else self._client.fileno(), self)
+        return self.outlet
 
     @property
     def address(self) -> tuple[str, int]:
@@ -55,20 +64,20 @@ class TcpPort:
         client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._client = client
         self.connections += 1
+        if self.outlet is not None:
+            self.outlet.plug(client.fileno())
 
     def _hang_up(self) -> None:
         if self._client is not None:
             self._client.close()
+            if self.outlet is not None:
+                self.outlet.plug(None)
         self._client = None
         self.tx_dropped += len(self._pending)
         self._pending.clear()
 
     def read(self, limit: int = 65536) -> bytes:
         """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
-        with self._lock:
-            return self._read(limit)
-
-    def _read(self, limit: int) -> bytes:
         if self._client is None:
             self._accept()
             return b""
@@ -84,10 +93,6 @@ class TcpPort:
         return data
 
     def write(self, data: bytes) -> int:
-        with self._lock:
-            return self._write(data)
-
-    def _write(self, data: bytes) -> int:
         if self._client is None:
             self._accept()
         if self._client is None:
@@ -123,8 +128,9 @@ class TcpPort:
         return len(self._pending) + outq
 
     def close(self) -> None:
-        with self._lock:
-            self._hang_up()
+        self._hang_up()
+        if self.outlet is not None:
+            self.outlet.close()
         with contextlib.suppress(OSError):
             self._listener.close()
 

@@ -13,8 +13,10 @@ import select
 import socket
 import struct
 import termios
-import threading
 from pathlib import Path
+
+from hil.delivery_process import DeliveryProcess, Outlet
+from hil.delivery_sink import SinkSpec
 
 
 class UnixSocketServer:
@@ -34,7 +36,15 @@ class UnixSocketServer:
         self._send_timeout = send_timeout
         self.tx_dropped = 0  # bytes written while no host was connected, or that a host did not take
         self.connections = 0
-        self._lock = threading.Lock()  # in real time the rig reads and its writer thread writes
+        self.outlet: Outlet | None = None  # real time: a delivery worker writes to the host
+
+    def deliver_by(self, worker: DeliveryProcess) -> Outlet:
+        """From now on `worker` writes what goes to the host, as `write` does: a frame waits for a slow
+        host, and one that takes nothing for the send timeout is let go; each host's connection is
+        handed to it when accepted (by `read`)."""
+        spec = SinkSpec(str(self.path), socket=True, max_pending=None, stall=self._send_timeout)
+        self.outlet = worker.outlet(spec, None if self._client is None else self._client.fileno(), self)
+        return self.outlet
 
     @property
     def connected(self) -> bool:
@@ -59,19 +69,19 @@ class UnixSocketServer:
         self._client = client
         self._poll.register(client, select.POLLIN)
         self.connections += 1
+        if self.outlet is not None:
+            self.outlet.plug(client.fileno())
 
     def _drop(self) -> None:
         if self._client is not None:
             self._poll.unregister(self._client)
             self._client.close()
             self._client = None
+            if self.outlet is not None:
+                self.outlet.plug(None)
 
     def read(self, limit: int = 65536) -> bytes:
         """Whatever the host has sent so far (never blocks); accepts a waiting host first."""
-        with self._lock:
-            return self._read(limit)
-
-    def _read(self, limit: int) -> bytes:
         ready = {fd for fd, _ in self._poll.poll(0)}
         fresh = self._listener.fileno() in ready
         if fresh:
@@ -90,10 +100,6 @@ class UnixSocketServer:
 
     def write(self, data: bytes) -> int:
         """Send all of `data` to the host (a frame is all or nothing); without a host it is lost."""
-        with self._lock:
-            return self._write(data)
-
-    def _write(self, data: bytes) -> int:
         self._accept()
         if self._client is None:
             self.tx_dropped += len(data)
@@ -116,9 +122,10 @@ class UnixSocketServer:
             return 0
 
     def close(self) -> None:
-        with self._lock:
-            self._drop()
-            self._listener.close()
+        self._drop()
+        if self.outlet is not None:
+            self.outlet.close()
+        self._listener.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
 

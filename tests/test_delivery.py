@@ -1,5 +1,7 @@
-"""hil.delivery over real ptys, read by a real host process: every write in deadline order, none before
-its time, the schedule kept in the median; SCHED_FIFO when permitted, a clean fallback when not; and the
+"""hil.delivery_process over real ptys and sockets, read by a real host process: every write in deadline
+order, none before its time, the schedule kept in the median; what a full pty cannot take counted; a
+socket's connection handed over when it is accepted; a failed write reported; the worker under SCHED_FIFO
+when permitted, a clean fallback when not; the worker gone when its parent closes it or dies; and the
 real-time rig's MTi bytes reaching a host never before the wall time of their device time."""
 
 from __future__ import annotations
@@ -7,6 +9,8 @@ from __future__ import annotations
 import base64
 import json
 import os
+import signal
+import socket
 import subprocess
 import sys
 import time
@@ -19,10 +23,12 @@ from test_rig import MIXED
 
 from conftest import project_env
 from hil import rigfile
-from hil.delivery import Delivery
+from hil.delivery_process import DeliveryProcess
 from hil.pty import PtyPort
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
+from hil.tcp import TcpPort
+from hil.unix_socket import UnixSocketServer
 
 # A host: reads a pty until the other side closes it (at most 60 s) and prints every read as
 # [time.monotonic(), hex].
@@ -67,66 +73,153 @@ def arrival_of(marks: list[tuple[int, float]], offset: int) -> float:
     return max(t for start, t in marks if start <= offset)
 
 
+def taken(port: PtyPort, timeout: float = 2.0) -> None:
+    """Wait until the host has read what was written: what it has not read when the line hangs up is
+    lost (a loaded machine may keep an ordinary host from its read for a while)."""
+    end = time.monotonic() + timeout
+    time.sleep(0.01)  # the kernel moves written bytes to the slave a moment after the write
+    while port.unread() and time.monotonic() < end:
+        time.sleep(0.005)
+
+
 def test_each_write_reaches_the_host_in_deadline_order_never_before_its_time() -> None:
     port = PtyPort()
     try:
         proc = host(port.slave_path)
-        delivery = Delivery("test")
+        delivery = DeliveryProcess("test")
+        outlet = port.deliver_by(delivery)
         t0 = time.monotonic() + 0.1
         deadlines = [t0 + 0.01 * k for k in range(60)]
         order = [*range(0, 60, 2), *range(1, 60, 2)]  # submitted out of order: evens, then odds
         for k in order:
-            delivery.submit(deadlines[k], port.write, b"<%02d>" % k)
+            delivery.submit(deadlines[k], outlet, b"<%02d>" % k)
         delivery.close()
+        taken(port)
     finally:
-        port.close()  # the host sees the line hang up
+        port.close()  # the host sees the line hang up (the worker has let its copy go)
     stream, marks = arrivals(proc)
     assert stream == b"".join(b"<%02d>" % k for k in range(60))
     late = np.array([arrival_of(marks, 4 * k) - d for k, d in enumerate(deadlines)])
     assert (late >= 0).all()  # never before its time (CLOCK_MONOTONIC is one clock for all processes)
-    assert np.median(late) < 0.005  # and the schedule is kept (in the median: the machine is shared)
+    assert np.median(late) < 0.002  # and the schedule is kept (in the median: the machine is shared)
     assert len(delivery.lateness) == 60 and min(delivery.lateness) >= 0
 
 
-def test_a_deadline_already_past_is_written_at_once_and_a_failed_write_is_reported() -> None:
+def test_a_deadline_already_past_is_written_at_once_and_a_write_to_a_closed_port_is_reported() -> None:
     port = PtyPort()
-    delivery = Delivery("test")
-    try:
-        delivery.submit(time.monotonic() - 1.0, port.write, b"late")
-        delivery.flush()
-        assert os.read(port._slave, 16) == b"late"
-    finally:
-        port.close()
-    delivery.submit(time.monotonic(), port.write, b"x")  # the port is closed: the write fails
-    with pytest.raises(RuntimeError, match="test: a write failed"):
-        delivery.flush()
-    delivery.close()
+    with DeliveryProcess("test") as delivery:
+        outlet = port.deliver_by(delivery)
+        try:
+            delivery.submit(time.monotonic() - 1.0, outlet, b"late")
+            delivery.flush()
+            assert os.read(port._slave, 16) == b"late" and delivery.handed_late == 1
+        finally:
+            port.close()
+        delivery.submit(time.monotonic(), outlet, b"x")  # the port is closed: the write fails
+        with pytest.raises(RuntimeError, match=r"test: a write failed \(/dev/pts/\d+: the transport is clo"):
+            delivery.flush()
+        delivery.submit(time.monotonic(), outlet, b"y")  # reported at once (at the next call), too
+        time.sleep(0.1)
+        with pytest.raises(RuntimeError, match="test: a write failed"):
+            delivery.submit(time.monotonic(), outlet, b"z")
 
 
-def test_the_writer_runs_under_sched_fifo_when_the_process_may() -> None:
-    probe = Delivery("probe")
-    delivery = Delivery("test")
-    delivery.flush()
-    probe.close()
-    if not delivery.fifo:
-        delivery.close()
-        pytest.skip("this process may not use SCHED_FIFO")
-    assert os.sched_getscheduler(delivery._thread.native_id or 0) == os.SCHED_FIFO
-    assert os.sched_getscheduler(0) != os.SCHED_FIFO  # only the writer thread, not the caller
-    delivery.close()
+def test_what_a_full_pty_cannot_take_is_lost_and_counted() -> None:
+    with PtyPort() as port, DeliveryProcess("test") as delivery:  # no host reads
+        outlet = port.deliver_by(delivery)
+        for _ in range(64):
+            delivery.submit(time.monotonic(), outlet, b"x" * 4096)
+        delivery.flush()
+        kept = drain(port._slave)
+        assert port.tx_dropped > 0 and kept + port.tx_dropped == 64 * 4096
+
+
+def drain(fd: int) -> int:
+    """Bytes readable from `fd` until none come for 0.1 s."""
+    os.set_blocking(fd, False)
+    n, quiet = 0, time.monotonic() + 0.1
+    while time.monotonic() < quiet:
+        try:
+            n += len(os.read(fd, 65536))
+            quiet = time.monotonic() + 0.1
+        except BlockingIOError:
+            time.sleep(0.005)
+    return n
+
+
+def accept(port: TcpPort | UnixSocketServer, connected: bool = True) -> None:
+    """Read until the port has accepted a host (or seen it go)."""
+    end = time.monotonic() + 2.0
+    while port.connected != connected and time.monotonic() < end:
+        port.read()
+        time.sleep(0.005)
+    assert port.connected == connected
+
+
+def test_a_tcp_hosts_connection_reaches_the_worker_when_it_is_accepted() -> None:
+    with TcpPort("127.0.0.1", 0) as port, DeliveryProcess("test") as delivery:
+        outlet = port.deliver_by(delivery)  # before any host: its connection comes later, by SCM_RIGHTS
+        delivery.submit(time.monotonic(), outlet, b"lost")
+        delivery.flush()
+        assert port.tx_dropped == 4
+        for session in range(2):  # a host that hangs up and comes back gets its new connection written
+            peer = socket.create_connection(port.address, timeout=2)
+            accept(port)
+            delivery.submit(time.monotonic() + 0.01, outlet, b"session %d" % session)
+            delivery.flush()
+            assert peer.recv(64) == b"session %d" % session
+            peer.close()
+            accept(port, connected=False)
+        assert port.connections == 2 and port.tx_dropped == 4
+
+
+def test_a_unix_socket_host_that_takes_nothing_is_let_go_after_the_send_timeout(tmp_path: Path) -> None:
+    with UnixSocketServer(tmp_path / "k.sock", send_timeout=0.2) as server, \
+            DeliveryProcess("test") as delivery:
+        outlet = server.deliver_by(delivery)
+        peer = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        peer.connect(str(tmp_path / "k.sock"))
+        accept(server)
+        for _ in range(40):  # 4 MB: far more than the socket holds; the rest waits in the worker
+            delivery.submit(time.monotonic(), outlet, b"F" * 100_000)
+        delivery.flush()
+        assert server.tx_dropped == 0  # nothing lost yet: the frames wait for the host
+        time.sleep(0.4)
+        delivery.flush()
+        got = drain_socket(peer)  # what the socket held, then the end: the worker hung up
+        assert 0 < got < 4_000_000 and got + server.tx_dropped == 4_000_000
+        accept(server, connected=False)  # and the rig's read sees it
+
+
+def drain_socket(peer: socket.socket) -> int:
+    peer.settimeout(2.0)
+    n = 0
+    while data := peer.recv(1 << 20):
+        n += len(data)
+    return n
+
+
+def test_the_worker_runs_under_sched_fifo_when_the_process_may() -> None:
+    with DeliveryProcess("test") as delivery:
+        if not delivery.fifo:
+            pytest.skip("this process may not use SCHED_FIFO")
+        assert os.sched_getscheduler(delivery.pid or 0) == os.SCHED_FIFO
+        assert os.sched_getscheduler(0) != os.SCHED_FIFO  # only the worker, not the caller
 
 
 REFUSED = """
 import os, resource, sys, time
-from hil.delivery import Delivery
-resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
-if os.geteuid() == 0:  # root may always use SCHED_FIFO: become nobody, whose limit is now 0
-    os.setgid(65534)
-    os.setuid(65534)
+from types import SimpleNamespace
+from hil.delivery_process import DeliveryProcess
+from hil.delivery_sink import SinkSpec
+resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))  # the workers inherit it
+# Root may always use SCHED_FIFO, and nobody may not run this venv's python (under /root): as root, ask
+# for a priority beyond the highest, which the kernel refuses as well.
+priority = os.sched_get_priority_max(os.SCHED_FIFO) + 1 if os.geteuid() == 0 else 10
 r, w = os.pipe()
-deliveries = [Delivery("a"), Delivery("b")]
+deliveries = [DeliveryProcess("a", priority=priority), DeliveryProcess("b", priority=priority)]
 for i, d in enumerate(deliveries):
-    d.submit(time.monotonic() + 0.01, lambda data: os.write(w, data), b"%d" % i)
+    d.submit(time.monotonic() + 0.01, d.outlet(SinkSpec("pipe"), w, SimpleNamespace(tx_dropped=0)), b"%d" % i)
     d.close()
 print(os.read(r, 2).decode(), [d.fifo for d in deliveries])
 """
@@ -138,6 +231,60 @@ def test_without_permission_it_says_so_once_and_still_writes() -> None:
     assert done.returncode == 0, done.stderr
     assert sorted(done.stdout.split()[0]) == ["0", "1"] and "[False, False]" in done.stdout
     assert done.stderr.count("SCHED_FIFO refused") == 1
+
+
+def gone(pid: int, within: float) -> bool:
+    """The process has exited (a zombie counts: its parent, init, may be slow to reap it)."""
+    end = time.monotonic() + within
+    while time.monotonic() < end:
+        try:
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in "ZX":
+                return True
+        except FileNotFoundError:
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_the_worker_exits_when_the_rig_closes_it_or_drops_its_end_with_writes_pending() -> None:
+    delivery = DeliveryProcess("test")
+    assert delivery.proc is not None
+    proc = delivery.proc
+    delivery.close()
+    assert proc.returncode == 0 and delivery.proc is None
+    delivery.close()  # twice is harmless
+    delivery = DeliveryProcess("test")
+    with PtyPort() as port:
+        delivery.submit(time.monotonic() + 60, port.deliver_by(delivery), b"never")
+        assert delivery.proc is not None
+        proc = delivery.proc
+        delivery._wire.sock.close()  # EOF without a word: the worker does not wait for its deadline
+        assert proc.wait(timeout=2) == 0
+
+
+PARENT = """
+import time
+from hil.delivery_process import DeliveryProcess
+from hil.pty import PtyPort
+port = PtyPort()
+delivery = DeliveryProcess("orphan")
+delivery.submit(time.monotonic() + 60, port.deliver_by(delivery), b"never")
+print(delivery.pid, flush=True)
+time.sleep(60)
+"""
+
+
+def test_the_worker_exits_when_its_parent_is_killed() -> None:
+    parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True,
+                              env=project_env())
+    try:
+        assert parent.stdout is not None
+        worker = int(parent.stdout.readline())
+        assert not gone(worker, 0.2)
+    finally:
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+    assert gone(worker, 2.0)
 
 
 def recorded(mcap: Path, topic: str) -> list[tuple[float, bytes]]:
@@ -160,6 +307,7 @@ def test_the_realtime_rig_delivers_each_mti_message_at_its_device_time(tmp_path:
         proc = host(rig.ports()["mti"])
         report = rig.run()
         wall0 = rig.clock.wall(0.0)  # type: ignore[attr-defined]
+        taken(next(link.port for link in rig.links if link.name == "mti"))  # type: ignore[arg-type]
     stream, marks = arrivals(proc)
     chunks = recorded(tmp_path / "rt.mcap", "/serial/mti/device_to_host")
     assert len(chunks) >= 130 and report.bytes_out["mti"] == len(stream)

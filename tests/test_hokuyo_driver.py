@@ -18,6 +18,7 @@ import pytest
 from conftest import lead_hil, project_env
 from core.drivers.hokuyo import HokuyoLaser, LaserConfig, LaserScan
 from core.drivers.serialport import open_port
+from firmware_emulators.serial_device import Emission
 from firmware_emulators.utm30lx import Utm30lx
 from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
@@ -104,27 +105,31 @@ def test_hokuyolx_reads_the_emulator_over_tcp(emulator: str) -> None:
 
 
 class Garbling:
-    """A transport between emulator and pty that damages what the device sends, as a noisy line would."""
+    """The laser with a noisy line: what it sends is damaged on the way to the pty. (Around the device,
+    not the transport: in real time a delivery worker process writes to the pty, not this one.)"""
 
-    def __init__(self, port: PtyPort, seed: int) -> None:
-        self.port = port
+    def __init__(self, device: Utm30lx, seed: int) -> None:
+        self.device = device
         self.rng = random.Random(seed)
         self.damaged = 0
 
-    def fileno(self) -> int:
-        return self.port.fileno()
+    def next_event(self) -> float | None:
+        return self.device.next_event()
 
-    def read(self, limit: int = 65536) -> bytes:
-        return self.port.read(limit)
+    def set_truth(self, truth: np.ndarray) -> None:
+        self.device.set_truth(truth)
 
-    def write(self, data: bytes) -> int:
+    def step(self, t: float, rx: bytes) -> list[Emission]:
+        return [Emission(e.t, self.garble(e.data)) for e in self.device.step(t, rx)]
+
+    def garble(self, data: bytes) -> bytes:
         if len(data) > 1000 and self.rng.random() < 0.3:  # scans only: commands' replies get through
             b = bytearray(data)
             where = self.rng.randrange(len(b))
             b[where:where] = bytes(self.rng.randrange(256) for _ in range(self.rng.randrange(1, 40)))
             data = bytes(b)
             self.damaged += 1
-        return self.port.write(data)
+        return data
 
 
 def test_driver_survives_a_damaged_line_and_counts_it() -> None:
@@ -133,8 +138,8 @@ def test_driver_survives_a_damaged_line_and_counts_it() -> None:
     truth = paper_arena().ranges(*POSE, angles)
     stop = threading.Event()
     with PtyPort() as pty:
-        line = Garbling(pty, seed=7)
-        runner = threading.Thread(target=run_serial_realtime, args=(device, line, lambda t: truth, stop))
+        line = Garbling(device, seed=7)
+        runner = threading.Thread(target=run_serial_realtime, args=(line, pty, lambda t: truth, stop))
         runner.start()
         link = open_port(pty.slave_path, 115200, timeout=0.01)
         try:
