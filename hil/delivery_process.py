@@ -80,8 +80,11 @@ class DeliveryProcess:
         self._wire = Wire(ours)
         self._poll = select.poll()
         self._poll.register(ours, select.POLLIN)
-        hello = self._next()
-        why = hello.payload.decode()
+        try:
+            why = self._next().payload.decode()  # HELLO
+        except BaseException:  # a worker that could not start (its error is on stderr)
+            self._end()
+            raise
         self.fifo = not why  # the worker runs under SCHED_FIFO
         if why and priority is not None and not _refused:
             _refused.append(why)
@@ -115,13 +118,18 @@ class DeliveryProcess:
         are counted as lost."""
         if self.proc is None:
             return
-        proc, self.proc = self.proc, None
         try:
-            if proc.poll() is None:
+            if self.proc.poll() is None:
                 self._send(Message(Op.FINISH))
                 self._report()
         finally:
-            self._wire.sock.close()
+            self._end()
+
+    def _end(self) -> None:
+        """Close the wire: the worker exits at its EOF."""
+        proc, self.proc = self.proc, None
+        self._wire.sock.close()
+        if proc is not None:
             try:
                 proc.wait(EXIT_WAIT)
             except subprocess.TimeoutExpired:
