@@ -56,8 +56,8 @@ class TelemetrySink:
             elif topic == "/core/cycle":
                 self.cycles += 1
                 self.last_cycle = msg
-            elif topic == "/core/body":
-                self.newest_frame_us = max(self.newest_frame_us, int(msg.get("frame_us", -1)))
+            elif topic == "/core/body" and isinstance(frame_us := msg.get("frame_us"), int):
+                self.newest_frame_us = max(self.newest_frame_us, frame_us)
             out.append(msg)
 
     def wait_frame(self, frame_us: int, timeout: float) -> bool:
