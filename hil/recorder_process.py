@@ -1,8 +1,9 @@
 """The rig's recorder in a process of its own, so that encoding (JSON, base64, protobuf) and chunk
 compression (zstd) take no time from the rig's loop, whose wall time is the run's.
 
-`RecorderProcess` has the `Recorder`'s record methods; each call is pickled and sent down a pipe in
-batches to `python -m hil.recorder_process`, which makes the same calls on a real `Recorder` in the
+`RecorderProcess` has the `Recorder`'s record methods; each call is pickled as it is made (an array
+the caller changes afterwards is recorded as it was) and sent down a pipe in batches to
+`python -m hil.recorder_process`, which makes the same calls on a real `Recorder` in the
 same order, so the file is the one the rig would have written itself. The child ignores SIGINT and
 SIGTERM (the rig decides when a run ends) and finishes the file at end of input: when the rig calls
 `finish`, and also when the rig dies, so a killed run still leaves a finished file.
@@ -27,7 +28,7 @@ from typing import Any
 from hil.profile import Profile
 from hil.recorder import Recorder
 
-BATCH = 64  # calls per message on the pipe: one write syscall, one pickle each
+BATCH = 64  # calls per message on the pipe: one write syscall each
 PIPE_SIZE = 1 << 20  # bytes: room for a few depth frames before the rig waits for the child
 METHODS = ("json", "serial", "can", "depth", "laser", "transform", "pose", "metadata")
 
@@ -58,7 +59,7 @@ class RecorderProcess:
             pass_fds=[read_fd])
         os.close(read_fd)
         self._conn = Connection(write_fd, readable=False)
-        self._batch: list[tuple[str, tuple[Any, ...], dict[str, Any]]] = []
+        self._batch: list[bytes] = []  # each call pickled when made: what is recorded is what was passed
         self._lock = threading.Lock()
         self._profile = profile
         self.finished = False
@@ -71,7 +72,7 @@ class RecorderProcess:
         with self._lock:
             if self.finished:
                 raise RecorderError(f"{name}: the recording is finished")
-            self._batch.append((name, args, kwargs))
+            self._batch.append(pickle.dumps((name, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL))
             if len(self._batch) >= BATCH:
                 self._send()
 
@@ -125,7 +126,8 @@ def serve(conn: Connection, output: Path, chunk_size: int) -> None:
                 data = conn.recv_bytes()
             except EOFError:
                 return
-            for name, args, kwargs in pickle.loads(data):
+            for call in pickle.loads(data):
+                name, args, kwargs = pickle.loads(call)
                 if name not in METHODS:
                     raise ValueError(f"not a record method: {name!r}")
                 getattr(recorder, name)(*args, **kwargs)

@@ -1,6 +1,6 @@
 """The rig's recorder in its own process (hil.recorder_process): the file is byte for byte the one an
-in-process Recorder writes from the same calls; a killed rig still leaves a finished file; a failure in
-the child is reported, not lost."""
+in-process Recorder writes from the same calls, each as it was when made; a killed rig still leaves a
+finished file; a failure in the child is reported, not lost."""
 
 from __future__ import annotations
 
@@ -48,6 +48,17 @@ def test_the_file_is_the_one_a_recorder_in_the_rig_would_write(tmp_path: Path) -
     assert topics.count("/serial/mti/device_to_host") == n and topics.count("/kinect/depth") == 20
     with pytest.raises(RecorderError, match="finished"):
         child.json("/late", 0.0, {})
+
+
+def test_what_is_recorded_is_what_was_passed(tmp_path: Path) -> None:
+    rec = RecorderProcess(tmp_path / "later.mcap")
+    depth = np.full((4, 4), 7, np.uint16)
+    rec.depth(0.0, "/kinect/depth", "kinect", depth)
+    depth[:] = 0  # the caller reuses its buffer before the batch has gone
+    rec.finish()
+    with (tmp_path / "later.mcap").open("rb") as f:
+        (_, _, message), = make_reader(f).iter_messages()
+    assert message.data.count(bytes([7, 0])) == 16
 
 
 RIG = """
