@@ -11,7 +11,6 @@ of the caller's __main__ (numpy, the world) and its control socket is the one de
 from __future__ import annotations
 
 import contextlib
-import os
 import pickle
 import select
 import socket
@@ -20,14 +19,13 @@ import sys
 import time
 from array import array
 from collections import deque
-from pathlib import Path
 from typing import Protocol
 
+from hil.child_env import checkout_env
 from hil.delivery import PRIORITY, SPIN
 from hil.delivery_sink import SinkSpec
 from hil.delivery_wire import Message, Op, Wire
 
-ROOT = Path(__file__).resolve().parents[1]  # the worker runs this checkout's code, installed or not
 EXIT_WAIT = 5.0  # s the worker has to exit once its wire is closed
 
 _refused: list[str] = []  # why SCHED_FIFO was refused, said once per process
@@ -68,8 +66,7 @@ class DeliveryProcess:
         self._raised = False  # the worker's FAILED since its last report has been raised
         self._inbox: deque[Message] = deque()  # received, not yet handled
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT),
-                                                                          os.environ.get("PYTHONPATH")]))}
+        env = checkout_env()
         with theirs:
             self.proc: subprocess.Popen[bytes] | None = subprocess.Popen(
                 # -S: the worker needs only the standard library, and site (the venv's finders) costs

@@ -25,6 +25,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
+from hil.child_env import checkout_env
 from hil.profile import Profile
 from hil.recorder import Recorder
 
@@ -56,7 +57,7 @@ class RecorderProcess:
             fcntl.fcntl(write_fd, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "hil.recorder_process", str(read_fd), str(output), str(chunk_size)],
-            pass_fds=[read_fd])
+            pass_fds=[read_fd], env=checkout_env())
         os.close(read_fd)
         self._conn = Connection(write_fd, readable=False)
         self._batch: list[bytes] = []  # each call pickled when made: what is recorded is what was passed
