@@ -321,7 +321,7 @@ class Rig:
         while True:
             if starting:
                 assert self.core is not None and self.telemetry is not None
-                if self.telemetry.event("cycling") is not None:
+                if self.telemetry.cycling() is not None:
                     starting, self._begun = False, True
                     self.origin = clock.now()
                     end = self.origin + length

@@ -112,7 +112,7 @@ class StartUp:
         assert rig.core is not None and rig.telemetry is not None
         held = False
         waiting_since: float | None = None  # wall time since which the core has been seen waiting
-        while (cycling := rig.telemetry.event("cycling")) is None:
+        while (cycling := rig.telemetry.cycling()) is None:
             rig.telemetry.poll()
             if not rig.core.running():
                 raise StartUpError(f"the core ended during its start-up (exit status "

@@ -33,6 +33,7 @@ class TelemetrySink:
         self.events: list[dict[str, Any]] = []  # /core/event messages, in order
         self.cycles = 0
         self.last_cycle: dict[str, Any] | None = None
+        self.first_cycle: dict[str, Any] | None = None  # the core's cycle k = 0
         self.newest_frame_us = -1  # the Kinect timestamp of the newest depth frame the core has taken
 
     def poll(self) -> list[dict[str, Any]]:
@@ -56,6 +57,8 @@ class TelemetrySink:
             elif topic == "/core/cycle":
                 self.cycles += 1
                 self.last_cycle = msg
+                if msg.get("k") == 0:
+                    self.first_cycle = msg
             elif topic == "/core/body" and isinstance(frame_us := msg.get("frame_us"), int):
                 self.newest_frame_us = max(self.newest_frame_us, frame_us)
             out.append(msg)
@@ -76,6 +79,15 @@ class TelemetrySink:
     def event(self, name: str) -> dict[str, Any] | None:
         """The first event called `name`, if it has come."""
         return next((e for e in self.events if e.get("event") == name), None)
+
+    def cycling(self) -> dict[str, Any] | None:
+        """The core's `cycling` event (T_0 as `first`). The datagram queue (net.unix.max_dgram_qlen, 10)
+        can lose it in a burst; the core's first cycle (k = 0, run at T_0) stands in for it then."""
+        if (e := self.event("cycling")) is not None:
+            return e
+        if self.first_cycle is not None:
+            return {"event": "cycling", "first": float(self.first_cycle["t"]), "from": "/core/cycle k=0"}
+        return None
 
     def close(self) -> None:
         self._sock.close()
