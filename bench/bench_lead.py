@@ -120,8 +120,8 @@ def show(runs: list[Result]) -> None:
           f"power-on, of which the core's start-up {statistics.median(x.startup_core for x in runs):.1f} s")
     shares = {**r.seconds, "rest of the loop": max(0.0, r.wall - sum(r.seconds.values()))}
     print("  part               share of the wall   wall / CPU ms per world second")
+    rest = r.loop_cpu - sum(r.cpu_seconds.values())  # the loop's CPU outside every part
     for part, s in sorted(shares.items(), key=lambda kv: -kv[1]):
-        rest = r.loop_cpu - sum(r.cpu_seconds.values())  # the loop's CPU outside every part
         cpu = r.cpu_seconds.get(part, rest if part == "rest of the loop" else None)
         cpu_text = "" if cpu is None else f" / {cpu / r.duration * 1e3:6.1f}"
         print(f"  {part:18s} {s / r.wall * 100:5.1f} %  {s / r.duration * 1e3:20.1f}{cpu_text}")

@@ -24,7 +24,7 @@ class _Part:
     def __enter__(self) -> None:
         prof = self.profile
         if threading.get_ident() == prof.main:
-            prof._stack.append([time.perf_counter(), 0.0, time.thread_time() if prof.cpu else 0.0, 0.0])
+            prof._stack.append([time.perf_counter(), 0.0, time.thread_time() if prof.cpu else -1.0, 0.0])
 
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
@@ -34,7 +34,7 @@ class _Part:
         start, nested, cpu_start, cpu_nested = prof._stack.pop()
         total = time.perf_counter() - start
         prof.seconds[self.name] += total - nested
-        cpu = time.thread_time() - cpu_start if prof.cpu else 0.0
+        cpu = time.thread_time() - cpu_start if cpu_start >= 0.0 else 0.0  # -1: entered with cpu off
         prof.cpu_seconds[self.name] += cpu - cpu_nested
         if prof._stack:
             prof._stack[-1][1] += total
