@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 
 from hil.process_idle import snapshot
 
@@ -16,6 +18,18 @@ def _settled(pid: int, want: bool, wait: float = 5.0) -> bool:
             return True
         time.sleep(0.01)
     return False
+
+
+@contextlib.contextmanager
+def _line_server(code: str) -> Iterator[subprocess.Popen[bytes]]:
+    """A process running `code` on its stdin lines, asleep on its input to begin with; killed after."""
+    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    try:
+        assert _settled(p.pid, True)
+        yield p
+    finally:
+        p.kill()
+        p.wait()
 
 
 def test_a_process_waiting_on_its_input_is_asleep_and_one_that_computes_is_not() -> None:
@@ -36,25 +50,17 @@ def test_a_process_waiting_on_its_input_is_asleep_and_one_that_computes_is_not()
 def test_a_thread_woken_by_input_makes_the_process_busy_until_it_is_done() -> None:
     # reads a line, computes for ~0.3 s, waits again: busy in between, asleep before and after
     code = "import sys\nfor line in sys.stdin:\n    s = sum(range(10**7))\n    print(s, flush=True)\n"
-    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-    try:
-        assert _settled(p.pid, True)
+    with _line_server(code) as p:
         assert p.stdin is not None and p.stdout is not None
         p.stdin.write(b"go\n")
         p.stdin.flush()
         assert _settled(p.pid, False, wait=1.0)
         assert p.stdout.readline().strip() == str(sum(range(10**7))).encode()
         assert _settled(p.pid, True)
-    finally:
-        p.kill()
-        p.wait()
 
 
 def test_a_wake_up_shows_in_the_sleep_count_even_when_it_is_over() -> None:
-    code = "import sys\nfor line in sys.stdin:\n    print(line.strip(), flush=True)\n"
-    p = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-    try:
-        assert _settled(p.pid, True)
+    with _line_server("import sys\nfor line in sys.stdin:\n    print(line.strip(), flush=True)\n") as p:
         assert p.stdin is not None and p.stdout is not None
         before = snapshot(p.pid)
         p.stdin.write(b"x\n")
@@ -63,6 +69,3 @@ def test_a_wake_up_shows_in_the_sleep_count_even_when_it_is_over() -> None:
         assert _settled(p.pid, True)
         after = snapshot(p.pid)
         assert before.asleep and after.asleep and after.sleeps > before.sleeps
-    finally:
-        p.kill()
-        p.wait()
