@@ -11,9 +11,12 @@ import fcntl
 import socket
 import struct
 import termios
+from typing import TYPE_CHECKING
 
-from hil.delivery_process import DeliveryProcess, Outlet
 from hil.delivery_sink import SinkSpec
+
+if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
+    from hil.delivery_process import DeliveryProcess, Outlet
 
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 

@@ -14,9 +14,12 @@ import socket
 import struct
 import termios
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from hil.delivery_process import DeliveryProcess, Outlet
 from hil.delivery_sink import SinkSpec
+
+if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
+    from hil.delivery_process import DeliveryProcess, Outlet
 
 
 class UnixSocketServer:
