@@ -36,6 +36,8 @@ from firmware_emulators.imu_model import AT_REST
 from firmware_emulators.kinect_wire import Mode
 from firmware_emulators.mti import MtiEmulator
 from hil import rigfile
+from hil.clock import RealtimeClock
+from hil.fair_slice import kernel_default
 from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
 from hil.rig import Rig, RunReport
@@ -66,10 +68,10 @@ print(json.dumps(stamps))
 
 def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered: bool = True,
         lead: float | None = None,
-        host: str = "") -> tuple[Rig, RunReport, float, list[float], list[float], int, bool]:
+        host: str = "") -> tuple[Rig, RunReport, float, list[float], list[float], int, str]:
     """One run of the rig alone (a scripted master, no core): the rig, its report, wall time, the host's
     arrival stamps, the writers' lateness (s), how many emissions reached them after their time and
-    whether every writer ran under SCHED_FIFO."""
+    each writer's scheduling."""
     spec = rigfile.load(duration=duration, realtime=realtime, core=False)
     if lead is not None:
         spec = dataclasses.replace(spec, lead=lead)
@@ -77,6 +79,7 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
     rig = Rig(spec, SCENARIO, work, work / "run.mcap")
     try:
         if not delivered:
+            assert isinstance(rig.clock, RealtimeClock)
             for d in rig.deliveries:
                 d.close()
             rig.deliveries, rig.clock.lead = [], 0.0  # as before the workers: the loop sleeps to each
@@ -92,7 +95,7 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
         wall = time.perf_counter() - t0
         writers = [x for dl in rig.deliveries for x in dl.lateness]
         handed_late = sum(dl.handed_late for dl in rig.deliveries)
-        fifo = bool(rig.deliveries) and all(dl.fifo for dl in rig.deliveries)
+        fifo = ", ".join(f"{dl.name} {'SCHED_FIFO' if dl.fifo else 'ordinary'}" for dl in rig.deliveries)
         hosts.close()
         stamps = json.loads(proc.communicate(timeout=duration + 30)[0]) if proc is not None else []
     finally:
@@ -102,8 +105,9 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
 
 
 def mti_host(path: str, seconds: float, priority: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-c", HOST, path, str(seconds), priority],
-                            stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    with kernel_default():  # an ordinary host is any process on the machine, not the rig's child
+        return subprocess.Popen([sys.executable, "-c", HOST, path, str(seconds), priority], text=True,
+                                stdout=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
 def jitter(stamps: list[float]) -> str:
@@ -177,8 +181,9 @@ def main() -> None:
             rig, report, _, stamps, writers, handed_late, fifo = run(True, d, lead=lead, host=host)
             w = np.array(writers) * 1e3
             print(f"  rig, delivered (lead {rig.spec.lead * 1e3:.0f} ms), {host} host: {jitter(stamps)}; "
-                  f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock; the "
-                  f"writers ({'SCHED_FIFO' if fifo else 'ordinary priority'}) lateness p50 "
+                  f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock (at "
+                  f"{report.max_lateness_at:.2f} s); the "
+                  f"writers ({fifo}) lateness p50 "
                   f"{np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
                   f"{handed_late} of {len(w)} emissions handed to them after their time")
         _, report, _, stamps, _, _, _ = run(True, d, delivered=False, host=host)

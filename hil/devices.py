@@ -156,7 +156,8 @@ def on_time(links: list[SerialLink], clock: RealtimeClock) -> list[DeliveryProce
     for link in links:
         kinect = isinstance(link, KinectLink)
         if kinect not in workers:
-            workers[kinect] = DeliveryProcess("kinect" if kinect else "serial lines")
+            workers[kinect] = (DeliveryProcess("kinect", priority=None) if kinect
+                               else DeliveryProcess("serial lines"))
         link.send = _sender(workers[kinect], clock, link.port.deliver_by(workers[kinect]))
     return list(workers.values())
 

@@ -10,6 +10,7 @@ wall clock before each event).
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -37,6 +38,7 @@ from hil.core_process import CoreProcess
 from hil.cycle_wait import CycleWait
 from hil.delivery_process import DeliveryProcess
 from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs, on_time
+from hil.fair_slice import LONG_SLICE, kernel_default, set_slice
 from hil.profile import Profile
 from hil.pty import PtyPort
 from hil.recorder import Records
@@ -114,6 +116,7 @@ class RunReport:
     cycles_waited: int = 0
     core_timeouts: list[int] = field(default_factory=list)
     max_lateness: float = 0.0  # real time: how far behind the wall clock the loop fell (s)
+    max_lateness_at: float = 0.0  # the rig time at which it did (s from the run's origin)
     tx_dropped: dict[str, int] = field(default_factory=dict)
 
 
@@ -123,10 +126,15 @@ class Rig:
         self.desc = description.load()
         self.profile = Profile()
         self.clock = RealtimeClock(spec.lead) if spec.realtime else LockstepClock()
+        # real time: a kernel worker that hands a pty's bytes to its reader preempts the rig's busy
+        # threads (and the children started below, which inherit the slice) at once (hil.fair_slice)
+        self.slice_refused = set_slice(LONG_SLICE) if spec.realtime else "lockstep"
         mcap.parent.mkdir(parents=True, exist_ok=True)
         self.mcap = mcap
         self.recorder = RecorderProcess(mcap, chunk_size=spec.chunk_size, profile=self.profile)
         self._begun = False  # the scenario has begun (after the core's start-up)
+        self._warm = False  # numba's kernels loaded (see _warm_up)
+        self._frozen = False  # real time: the heap moved out of the collector's reach (see run)
         self.world = self._make_world()
         self.truth = TruthCache(self.world, self.profile, self.recorder)
         self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
@@ -160,7 +168,8 @@ class Rig:
             raise
         self.recorder.metadata("run", {"scenario": scenario.name, "seed": str(spec.seed),
                                        "rig": spec.file, "floor": spec.floor,
-                                       "clock": "realtime" if spec.realtime else "lockstep"})
+                                       "clock": "realtime" if spec.realtime else "lockstep",
+                                       "long_slice": self.slice_refused or f"{LONG_SLICE * 1e3:g} ms"})
         # The fault schedule is data, recorded with the run (none yet: the fault campaign comes later).
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
 
@@ -293,10 +302,18 @@ class Rig:
         is started at core.start_at; in lockstep its start-up comes first (hil.startup), then the rig
         waits at each of the core's cycle boundaries for its answer."""
         clock, prof = self.clock, self.profile
-        if self._start_core is not None:
+        if not self._warm:
             self._warm_up()
+        if clock.realtime and not self._frozen:
+            # a full collection scans the whole heap (world, emulators): 35 ms once made the loop fall 42 ms
+            # behind. Frozen, what exists now is never scanned again; what the run allocates still is.
+            gc.collect()
+            gc.freeze()
+            self._frozen = True
+        if self._start_core is not None:
             self._power_on(self.spec.core_start_at)
-            self.core, self._start_core = self._start_core(), None
+            with kernel_default():  # the core's process is scheduled as on the robot
+                self.core, self._start_core = self._start_core(), None
             self.origin = self.spec.core_start_at
         if self.core is not None and self.cycle_wait is not None and self.startup is None:
             self.startup = StartUp(self, self.spec.core_startup_timeout)
@@ -336,7 +353,8 @@ class Rig:
                 break
             with prof.part("pacing"):
                 clock.advance(t)
-            report.max_lateness = max(report.max_lateness, clock.lateness())
+            if (late := clock.lateness()) > report.max_lateness:
+                report.max_lateness, report.max_lateness_at = late, t - self.origin
             if t == t_cycle and self.cycle_wait is not None:
                 # The core answers cycle k with its SYNC and RPDOs once its inputs are complete up to T_k,
                 # which they are, whatever the streams' phases, by T_k + cycle_lag; the hub held them
@@ -374,8 +392,10 @@ class Rig:
 
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the ray casting and the Kinect's sensing kernels before
-        the core starts: compiled at their first use, inside its start-up in a fresh checkout, they held
-        the rig for seconds while the core's reply timeouts ran out. Draws from no device's generator."""
+        the first run and the core's start: compiled at their first use, inside its start-up in a fresh
+        checkout, they held the rig for seconds while the core's reply timeouts ran out, and in real time
+        the first frame (33 ms) made the loop late. Draws from no device's generator."""
+        self._warm = True
         self.world.laser()
         for width, height in ((320, 240), (640, 480)):
             kinect_sense(ta.kinect(self.world.depth(width, height)).depth, np.random.default_rng(0))
@@ -479,6 +499,10 @@ class Rig:
             self.telemetry = None
         self.recorder.finish()
         self.world.close()
+        if self.slice_refused is None:
+            set_slice(0.0)  # the kernel's default again for the calling thread
+        if self._frozen:
+            gc.unfreeze()
 
     def _stop_core(self) -> None:
         """SIGTERM; its quick stop goes on the bus unheld and its last telemetry (`stopped`) is recorded."""
