@@ -151,7 +151,8 @@ class DriveNode:
 def on_time(links: list[SerialLink], clock: RealtimeClock) -> list[DeliveryProcess]:
     """Real time: each link's writes go to a delivery worker that sends them at `clock.wall(e.t)`. The
     Kinect has its own: a depth frame (150-600 KB) takes a worker a while to take in and send on, which
-    no serial line should wait for."""
+    no serial line should wait for; not under SCHED_FIFO, which would keep the kernel's pty work off
+    its CPU meanwhile (docs/rig.md), and a frame carries its own timestamp."""
     workers: dict[bool, DeliveryProcess] = {}
     for link in links:
         kinect = isinstance(link, KinectLink)
