@@ -50,6 +50,18 @@ class SerialLink:
     rx: bytes = b""
     bytes_out: int = 0
     send: Callable[[Emission], object] | None = None  # real time: to a delivery worker (default: at once)
+    # the device's next event as of its last step: only a step or host bytes change it, and the rig's
+    # loop asks for it at every event of every device
+    next_at: float | None = field(default=None, init=False)
+    part: str = field(default="", init=False)  # its name in the rig's profile
+
+    def __post_init__(self) -> None:
+        self.part = f"emulator {self.name}"
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Read the device's next event again (after `step`, which the rig calls it after)."""
+        self.next_at = self.device.next_event()
 
     def poll(self, t: float) -> None:
         data = self.port.read()
@@ -58,7 +70,7 @@ class SerialLink:
             self.rx += data
 
     def due(self, t: float) -> bool:
-        nxt = self.device.next_event()
+        nxt = self.next_at
         return bool(self.rx) or (nxt is not None and nxt <= t)
 
     def step(self, t: float) -> list[Emission]:
@@ -92,7 +104,7 @@ class KinectLink(SerialLink):
     def step(self, t: float) -> list[Emission]:
         emu = self.device
         rx, self.rx = self.rx, b""
-        nxt = emu.next_event()
+        nxt = self.next_at
         if emu.mode is not None and nxt is not None and nxt <= t:
             emu.set_truth(kinect(self.render(emu.mode.width, emu.mode.height)))
         return emu.step(t, rx)  # a new mode's first frame is due a tick later

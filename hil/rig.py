@@ -273,7 +273,7 @@ class Rig:
 
     def next_event_time(self) -> float:
         """The next physics step or serial device event (control-cycle boundaries are the loop's)."""
-        due = [n for n in (link.device.next_event() for link in self.links) if n is not None]
+        due = [n for n in (link.next_at for link in self.links) if n is not None]
         return float(min([self.world.t + self.world.dt, *due]))
 
     def event(self, t: float) -> int:
@@ -418,6 +418,8 @@ class Rig:
         if poll:
             self._last_port_poll = now
         for i, link in enumerate(self.links):
+            if not (poll or link.due(t)):
+                continue  # nothing for it now (most events are another device's)
             # OpenNI2 keeps only a stream's newest frame: one written before the core has taken the last
             # would replace it in some runs and not in others. The core publishes each frame's body
             # (/core/body) as it takes it.
@@ -427,11 +429,12 @@ class Rig:
                 with self.profile.part("core wait"):
                     if not self.telemetry.wait_frame(link.last_frame_us, self.spec.core_timeout):
                         self.frame_gate_timeouts += 1
-            with self.profile.part(f"emulator {link.name}"):
+            with self.profile.part(link.part):
                 if poll:
                     link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
+                    link.refresh()
         out.sort(key=lambda x: (x[0], x[1]))
         last = None
         for _, i, e in out:
@@ -439,7 +442,7 @@ class Rig:
                 # start-up: the core takes each device's bytes before the next device's, so the order
                 # in which it sees each stream's first sample (its clock offset) is the same every run
                 wait_idle(self, self.spec.core_timeout)
-            with self.profile.part(f"emulator {self.links[i].name}"):
+            with self.profile.part(self.links[i].part):
                 self.links[i].write(e, t)
             last = i
         return len(out)
