@@ -172,5 +172,6 @@ def solve_ik(chain: Chain, target: Pose, seed: ArrayLike, *, tol: float = 1e-10,
         lam = damping * min(1.0, math.sqrt(float(err @ err)) / 0.05)
         step = jac.T @ np.linalg.solve(jac @ jac.T + (lam * lam + 1e-12) * eye6, err)
         q = np.clip(q + step, chain.lower, chain.upper)
+    err = pose_error(target, fk(chain, q))  # the error of the q returned, not of the one before it
     return IkResult(q, False, max_iter, math.sqrt(float(err[:3] @ err[:3])),
                     math.sqrt(float(err[3:] @ err[3:])))

@@ -10,6 +10,7 @@ wall clock before each event).
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import time
@@ -38,7 +39,7 @@ from hil.core_process import CoreProcess
 from hil.cycle_wait import CycleWait
 from hil.delivery_process import DeliveryProcess
 from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs, on_time
-from hil.fair_slice import LONG_SLICE, kernel_default, set_slice
+from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.profile import Profile
 from hil.pty import PtyPort
 from hil.recorder import Records
@@ -312,8 +313,13 @@ class Rig:
             self._frozen = True
         if self._start_core is not None:
             self._power_on(self.spec.core_start_at)
-            with kernel_default():  # the core's process is scheduled as on the robot
+            # the core's process is scheduled as on the robot, not with the rig's slice
+            with kernel_default() if self.slice_refused is None else contextlib.nullcontext():
                 self.core, self._start_core = self._start_core(), None
+            core_slice = get_slice(self.core.proc.pid)
+            self.recorder.json("/rig/scheduling", self.world.t, {
+                "rig_slice_ms": None if (rs := get_slice()) is None else rs * 1e3,
+                "core_slice_ms": None if core_slice is None else core_slice * 1e3})
             self.origin = self.spec.core_start_at
         if self.core is not None and self.cycle_wait is not None and self.startup is None:
             self.startup = StartUp(self, self.spec.core_startup_timeout)

@@ -13,15 +13,15 @@ from typing import TypeVar
 
 import pytest
 
+from conftest import kernel_sets_slices
 from hil import rigfile
 from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
 
 T = TypeVar("T")
-_why = set_slice(0.0)
-pytestmark = pytest.mark.skipif(_why is not None or get_slice() is None,
-                                reason=f"this kernel sets no fair slice: {_why}")
+_why = kernel_sets_slices()
+pytestmark = pytest.mark.skipif(_why is not None, reason=f"this kernel sets no fair slice: {_why}")
 
 
 def _in_thread(fn: Callable[[], T]) -> T:

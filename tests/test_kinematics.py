@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.linalg import expm
@@ -164,9 +164,24 @@ def test_quaternion_matrix_round_trip(v: np.ndarray) -> None:
 )
 @settings(max_examples=30, deadline=None)
 def test_ik_reaches_a_reachable_pose_within_the_limits(q: np.ndarray, offset: np.ndarray) -> None:
+    # away from singular poses: near one (the smallest singular value of J below 0.02) damped least
+    # squares from 0.1 rad away can stall a few um short (test_ik_near_a_singular_pose_says_so)
+    assume(np.linalg.svd(fk_jacobian(CHAIN, q)[1], compute_uv=False)[-1] > 0.02)
     target = fk(CHAIN, q)
     r = solve_ik(CHAIN, target, q + offset, max_iter=300)
     assert r.converged, r
     assert np.all(r.q >= CHAIN.lower) and np.all(r.q <= CHAIN.upper)
     got = fk(CHAIN, r.q)
     assert np.allclose(got.p, target.p, atol=1e-9) and np.allclose(got.R, target.R, atol=1e-9)
+
+
+def test_ik_near_a_singular_pose_says_so() -> None:
+    # found by hypothesis: the linkage nearly straight (smallest singular value 0.008); the solver walks
+    # towards the singularity and stalls about 2 um short. It must say so, with its true error.
+    q = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -0.1015625, 0.078125, 0.0])
+    target = fk(CHAIN, q)
+    r = solve_ik(CHAIN, target, q + np.array([0.0625] * 3 + [0.0] + [0.0625] * 4), max_iter=300)
+    got = fk(CHAIN, r.q)
+    assert not r.converged and r.iterations == 300
+    assert math.isclose(r.position_error, math.dist(target.p, got.p), rel_tol=1e-6)
+    assert r.position_error < 1e-5

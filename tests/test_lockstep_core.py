@@ -10,8 +10,9 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from conftest import lead_hil, project_env
+from conftest import kernel_sets_slices, lead_hil, project_env
 from core.protocols import canopen as co
+from hil.fair_slice import LONG_SLICE
 
 COMMANDS = {co.RPDO_BASE[0] + 1, co.RPDO_BASE[0] + 2, co.SYNC_ID}  # what the core sends each cycle
 
@@ -56,6 +57,8 @@ def test_two_runs_with_one_seed_put_the_same_frames_on_the_bus(tmp_path: Path) -
     assert [c["t"] for c in cycles] == [c["t"] for c in (json.loads(d) for _, d in b["/core/cycle"])]
     assert cycles[0]["outputs"]["reason"] == "not_started"
     assert max(c["command"]["v"] for c in cycles) > 0.02  # it leads once start has been pressed (0.5 s)
+    sched = json.loads(a["/rig/scheduling"][0][1])  # lockstep: no one's slice is changed
+    assert sched["rig_slice_ms"] == sched["core_slice_ms"]
     startup = json.loads(a["/rig/startup"][0][1])
     assert startup["first_cycle"] == cycles[0]["t"]
     # the Kinect's frame gate: every frame written while cycling reached the core, none replaced by the
@@ -77,3 +80,8 @@ def test_in_real_time_the_core_leads_without_a_fault(tmp_path: Path) -> None:
     assert len(cycles) >= 100  # 3 s at 50 Hz, less what a late start skipped
     assert not [c["drives"]["fault"] for c in cycles if c["drives"]["fault"]]
     assert max(c["command"]["v"] for c in cycles) > 0.02
+    # the rig's threads ran with the long slice (hil.fair_slice), the core's process with the default
+    sched = json.loads(rec["/rig/scheduling"][0][1])
+    if kernel_sets_slices() is None:
+        assert sched["rig_slice_ms"] == LONG_SLICE * 1e3
+        assert 0 < sched["core_slice_ms"] < LONG_SLICE * 1e3
