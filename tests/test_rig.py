@@ -3,6 +3,7 @@ hub with the two drive emulators, the MCAP recorder, in lockstep and in real tim
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
 import re
@@ -256,6 +257,17 @@ def test_the_core_wait_reports_cycles_nobody_answered(tmp_path: Path) -> None:
     assert report.cycles_waited == 3 and report.core_timeouts == [1, 2, 3]
     assert json.loads(by_topic(tmp_path / "wait.mcap")["/rig/core_wait"][0][1])["timeouts"] == [1, 2, 3]
 
+
+
+def test_a_realtime_run_freezes_the_heap_and_close_thaws_it(tmp_path: Path) -> None:
+    # a full collection of the rig's heap took 35-64 ms and made the loop fall behind (docs/rig.md)
+    assert gc.get_freeze_count() == 0
+    spec = rigfile.load(duration=0.2, realtime=True, core=False)
+    with Rig(spec, SCENARIO, tmp_path, tmp_path / "rt.mcap") as rig:
+        report = rig.run()
+        frozen = gc.get_freeze_count()
+    assert frozen > 10_000 and gc.get_freeze_count() == 0
+    assert report.duration >= 0.2 and report.bytes_out["mti"] > 0
 
 
 def test_the_lockstep_rig_stops_at_each_cycle_until_the_core_answers(tmp_path: Path) -> None:
