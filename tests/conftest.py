@@ -5,9 +5,16 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
+
+from hil.fair_slice import set_slice
 
 ROOT = Path(__file__).resolve().parents[1]
+
+T = TypeVar("T")
 
 
 def project_env(**extra: str) -> dict[str, str]:
@@ -22,15 +29,15 @@ def lead_hil(*args: str) -> list[str]:
     return [sys.executable, "-m", "hil.cli", *args]
 
 
-def kernel_sets_slices() -> str | None:
-    """None when this kernel sets a thread's fair slice (hil.fair_slice), else why not; probed on a
-    thread of its own, so the caller's slice stays as it was."""
-    import threading
-
-    from hil.fair_slice import set_slice
-
-    out: list[str | None] = []
-    probe = threading.Thread(target=lambda: out.append(set_slice(0.004)))
-    probe.start()
-    probe.join()
+def on_own_thread(fn: Callable[[], T]) -> T:
+    """fn() on a fresh thread: what it does to its thread (its scheduling) stays there."""
+    out: list[T] = []
+    thread = threading.Thread(target=lambda: out.append(fn()))
+    thread.start()
+    thread.join()
     return out[0]
+
+
+def kernel_sets_slices() -> str | None:
+    """None when this kernel sets a thread's fair slice (hil.fair_slice), else why not."""
+    return on_own_thread(lambda: set_slice(0.004))

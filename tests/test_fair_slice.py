@@ -6,31 +6,18 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import threading
-from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
 
 import pytest
 
-from conftest import kernel_sets_slices
+from conftest import kernel_sets_slices, on_own_thread
 from hil import rigfile
 from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
 
-T = TypeVar("T")
 _why = kernel_sets_slices()
 pytestmark = pytest.mark.skipif(_why is not None, reason=f"this kernel sets no fair slice: {_why}")
-
-
-def _in_thread(fn: Callable[[], T]) -> T:
-    """On a fresh thread: what a test does to its slice stays there."""
-    out: list[T] = []
-    t = threading.Thread(target=lambda: out.append(fn()))
-    t.start()
-    t.join()
-    return out[0]
 
 
 def _sleeper() -> subprocess.Popen[bytes]:
@@ -41,7 +28,7 @@ def test_a_slice_is_set_read_back_and_inherited() -> None:
     def body() -> tuple[object, ...]:
         default = get_slice()
         assert set_slice(0.004) is None
-        inner = _in_thread(get_slice)
+        inner = on_own_thread(get_slice)
         child = _sleeper()
         try:
             child_slice = get_slice(child.pid)
@@ -51,7 +38,7 @@ def test_a_slice_is_set_read_back_and_inherited() -> None:
         assert set_slice(0.0) is None
         return default, get_slice(), inner, child_slice
 
-    default, restored, inner, child_slice = _in_thread(body)
+    default, restored, inner, child_slice = on_own_thread(body)
     assert default is not None and 0 < default < 0.004
     assert restored == default
     assert inner == child_slice == 0.004
@@ -69,7 +56,7 @@ def test_kernel_default_keeps_the_slice_from_a_child() -> None:
             child.kill()
             child.wait()
 
-    default, after, child_slice = _in_thread(body)
+    default, after, child_slice = on_own_thread(body)
     assert after == LONG_SLICE and child_slice == default
 
 
@@ -84,7 +71,7 @@ def test_a_realtime_rig_gives_its_processes_the_long_slice(tmp_path: Path) -> No
             rig.close()
         return default, during, get_slice()
 
-    default, (loop, recorder, refused), after = _in_thread(body)
+    default, (loop, recorder, refused), after = on_own_thread(body)
     assert refused is None and loop == recorder == LONG_SLICE
     assert after == default
 
@@ -98,5 +85,5 @@ def test_a_lockstep_rig_leaves_the_slice_alone(tmp_path: Path) -> None:
         finally:
             rig.close()
 
-    default, recorder, refused = _in_thread(body)
+    default, recorder, refused = on_own_thread(body)
     assert recorder == default and refused == "lockstep"
