@@ -121,8 +121,11 @@ def test_a_corrupted_frame_is_counted_and_the_others_survive(payloads: list[byte
     i = data.draw(st.integers(0, len(frames) - 1))
     j = data.draw(st.integers(4, len(frames[i]) - 2))  # a data byte: the length stays right
     frames[i][j] ^= data.draw(st.integers(1, 255).filter(lambda x: frames[i][j] ^ x != 0xFA))
+    # a good frame last: a checksum of 0xFA at the stream's end could still start a frame, and is only
+    # dropped once the next byte shows it does not (hypothesis found one)
+    last = xbus.Message(Mid.MTDATA2, b"\x01")
     d = xbus.XbusDecoder()
-    assert d.feed(b"".join(frames)) == msgs[:i] + msgs[i + 1:]
+    assert d.feed(b"".join(frames) + xbus.encode(last)) == msgs[:i] + msgs[i + 1:] + [last]
     assert d.stats.bad_checksum == 1
     assert d.stats.dropped_bytes == len(frames[i])
 
