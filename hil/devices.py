@@ -60,7 +60,7 @@ class SerialLink:
         self.refresh()
 
     def refresh(self) -> None:
-        """Read the device's next event again (after `step`, which the rig calls it after)."""
+        """Read the device's next event again: the rig calls it after each `step`."""
         self.next_at = self.device.next_event()
 
     def poll(self, t: float) -> None:
