@@ -36,6 +36,7 @@ from firmware_emulators.imu_model import AT_REST
 from firmware_emulators.kinect_wire import Mode
 from firmware_emulators.mti import MtiEmulator
 from hil import rigfile
+from hil.child_env import checkout_env
 from hil.clock import RealtimeClock
 from hil.fair_slice import kernel_default
 from hil.pty import PtyPort
@@ -43,8 +44,6 @@ from hil.realtime import run_serial_realtime
 from hil.rig import Rig, RunReport
 from hil.scenarios.walk import SCENARIO
 from hil.stream_hosts import KINECT_MODE, start_streams
-
-ROOT = Path(__file__).resolve().parents[1]
 
 # The host: reads the MTi's pty and stamps every whole Xbus message with the wall time it arrived.
 HOST = """
@@ -95,19 +94,19 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
         wall = time.perf_counter() - t0
         writers = [x for dl in rig.deliveries for x in dl.lateness]
         handed_late = sum(dl.handed_late for dl in rig.deliveries)
-        fifo = ", ".join(f"{dl.name} {'SCHED_FIFO' if dl.fifo else 'ordinary'}" for dl in rig.deliveries)
+        scheduling = ", ".join(f"{d.name} {'SCHED_FIFO' if d.fifo else 'ordinary'}" for d in rig.deliveries)
         hosts.close()
         stamps = json.loads(proc.communicate(timeout=duration + 30)[0]) if proc is not None else []
     finally:
         rig.close()
         shutil.rmtree(work)
-    return rig, report, wall, stamps, writers, handed_late, fifo
+    return rig, report, wall, stamps, writers, handed_late, scheduling
 
 
 def mti_host(path: str, seconds: float, priority: str) -> subprocess.Popen[str]:
     with kernel_default():  # an ordinary host is any process on the machine, not the rig's child
         return subprocess.Popen([sys.executable, "-c", HOST, path, str(seconds), priority], text=True,
-                                stdout=subprocess.PIPE, env={**os.environ, "PYTHONPATH": str(ROOT)})
+                                stdout=subprocess.PIPE, env=checkout_env())
 
 
 def jitter(stamps: list[float]) -> str:
@@ -178,12 +177,12 @@ def main() -> None:
     leads = [None, *(float(x) for x in args.leads.split(",") if x)]
     for host in ("ordinary", "fifo"):
         for lead in leads:
-            rig, report, _, stamps, writers, handed_late, fifo = run(True, d, lead=lead, host=host)
+            rig, report, _, stamps, writers, handed_late, scheduling = run(True, d, lead=lead, host=host)
             w = np.array(writers) * 1e3
             print(f"  rig, delivered (lead {rig.spec.lead * 1e3:.0f} ms), {host} host: {jitter(stamps)}; "
                   f"the loop fell at most {report.max_lateness * 1e3:.2f} ms behind the wall clock (at "
                   f"{report.max_lateness_at:.2f} s); the "
-                  f"writers ({fifo}) lateness p50 "
+                  f"writers ({scheduling}) lateness p50 "
                   f"{np.median(w):.3f} / p99 {np.percentile(w, 99):.3f} ms, "
                   f"{handed_late} of {len(w)} emissions handed to them after their time")
         _, report, _, stamps, _, _, _ = run(True, d, delivered=False, host=host)

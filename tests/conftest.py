@@ -3,13 +3,13 @@ run the code of this checkout, installed or not."""
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
+from hil.child_env import checkout_env
 from hil.fair_slice import set_slice
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -18,10 +18,7 @@ T = TypeVar("T")
 
 
 def project_env(**extra: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [env.get("PYTHONPATH")])])
-    env.update(extra)
-    return env
+    return {**checkout_env(), **extra}
 
 
 def lead_hil(*args: str) -> list[str]:
