@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from timing import median_ms
+from timing import median_ms, no_options
 
 from core.drivers.kinect import KinectConfig, KinectDriver
 from firmware_emulators.kinect import DepthTruth, KinectEmulator, noise_draws, sense
@@ -42,6 +42,7 @@ def stream(width: int, height: int, seconds: float = 3.0) -> str:
 
 
 def main() -> None:
+    no_options(__doc__)
     rng = np.random.default_rng(0)
     for w, h in ((320, 240), (640, 480)):
         depth = ramp(0.0, Mode(w, h, 30)).depth

@@ -6,7 +6,7 @@ lockstep): the MTi-300 (MTData2) and the first-generation MTi (legacy MTData) at
 sets them up, and the capture board at 250 Hz. Each figure is the median of several runs; the wall
 clock is read here only to time them.
 
-    /work/venv/bin/python bench/bench_lead_codecs.py
+    .venv/bin/python bench/bench_lead_codecs.py
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from pathlib import Path
 import serial
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from timing import no_options
 
 from core.description import load
 from core.drivers.encoder_board import EncoderBoardDriver
@@ -80,6 +82,7 @@ def fresh_mti(like: MtiDriver) -> MtiDriver:
 
 
 def main() -> None:
+    no_options(__doc__)
     joints = load().linkage.joints
     unused_port = serial.serial_for_url("loop://")  # feed() decodes what it is given; the port is idle
     streams = {}

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pybullet as pb
-from timing import median_ms
+from timing import median_ms, no_options
 
 from pybullet_world.raycast import Intrinsics, Scene, planar_directions
 
@@ -53,6 +53,7 @@ def pybullet_scene() -> int:
 
 
 def main() -> None:
+    no_options(__doc__)
     scene = analytic_scene()
     cid = pybullet_scene()
     bearings = np.radians(np.arange(-135.0, 135.0 + 1e-9, 0.25))

@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from timing import no_options
 
 from core import description
 from core.upper_body import UpperBodyTracker, load_kernels
@@ -58,6 +59,7 @@ def medians(errors: dict[str, list[float]]) -> str:
 
 
 def main() -> None:
+    no_options(__doc__)
     robot = description.load()
     floor = -float(robot.linkage.mount[2])
     load_kernels()  # as the core does at start: numba's compilation (or its cache's load) is not timed

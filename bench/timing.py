@@ -17,3 +17,11 @@ def median_ms(fn: Callable[[], object], n: int = 20, warmup: int = 1) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times) * 1e3
+
+
+def no_options(doc: str | None) -> None:
+    """For a benchmark that takes no options: `--help` prints what it measures, anything else is refused."""
+    import argparse
+
+    fmt = argparse.RawDescriptionHelpFormatter
+    argparse.ArgumentParser(description=doc, formatter_class=fmt).parse_args()

@@ -19,7 +19,7 @@ fi
 
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
-"$VENV/bin/python" -m pip install -q -e ".[all]"
+"$VENV/bin/python" -m pip install -q -c ci/constraints.txt -e ".[all]"
 
 for f in ci/setup.d/*.sh; do
     [ -e "$f" ] && LEAD_HIL_VENV="$VENV" bash "$f"
