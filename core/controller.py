@@ -35,6 +35,11 @@ class Command:
     hold: str  # why motion is forbidden, "" while the controller follows the user
 
 
+def position_error(desired_distance: float, o_s: float, o_d: float) -> float:
+    """p_e of eq. 23, m: positive when the user is nearer than p_d + O_S (the robot should speed up)."""
+    return (desired_distance + o_s) - o_d
+
+
 def turn_demand(o_t: float) -> float:
     """O_T' in the robot's CCW-positive yaw: a hand to the user's right (O_T > 0) turns the robot right."""
     return -o_t
@@ -48,7 +53,8 @@ class LeadController:
         self.v = 0.0
         self.omega = 0.0
 
-    def _limit(self, v_demand: float, w_demand: float) -> tuple[float, float]:
+    def limit(self, v_demand: float, w_demand: float) -> tuple[float, float]:
+        """The next (v, ω) toward a demand, within [control]'s speed and acceleration limits."""
         c, dt = self.control, self.dt
         v_demand = min(max(v_demand, 0.0), c.max_speed)
         w_demand = min(max(w_demand, -c.max_turn_rate), c.max_turn_rate)
@@ -62,11 +68,11 @@ class LeadController:
         if not hold and not all(math.isfinite(x) for x in (o_s, o_t, o_d)):
             hold = "no_distance"
         if hold:
-            v, w = self._limit(0.0, 0.0)
+            v, w = self.limit(0.0, 0.0)
             return Command(v, w, math.nan, math.nan, hold)
-        p_e = (self.control.desired_distance + o_s) - o_d  # eq. 23
+        p_e = position_error(self.control.desired_distance, o_s, o_d)  # eq. 23
         h_e = turn_demand(o_t)  # eq. 22 with h_vfh := h_c
-        v, w = self._limit(self.gains.speed * p_e, self.gains.turn * h_e)
+        v, w = self.limit(self.gains.speed * p_e, self.gains.turn * h_e)
         return Command(v, w, p_e, h_e, "")
 
     def halt(self) -> None:

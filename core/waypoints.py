@@ -1,0 +1,72 @@
+"""Waypoint following (the paper's test 2): the list of points in the landmark map, driven `laps` times;
+a point counts as reached when the robot's estimated pose comes within `reach_radius` of it, and the
+next one becomes the target. The follower gives VFH+ its target direction; VFH+ steers round obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from core.config import Section
+from core.odometry import Pose2
+
+
+@dataclass(frozen=True)
+class WaypointParams:
+    points: tuple[tuple[float, float], ...]  # m, world frame (the landmark map's)
+    reach_radius: float  # m
+    laps: int
+    speed: float  # m/s, the forward speed asked for on the way (VFH+'s limits may lower it)
+
+    @classmethod
+    def from_section(cls, sec: Section) -> WaypointParams:
+        raw = sec.raw("points")
+        if not isinstance(raw, list) or not raw:
+            raise sec.error("points", "expected a list of [x, y] pairs")
+        points = []
+        for i, pt in enumerate(raw):
+            if (not isinstance(pt, list) or len(pt) != 2
+                    or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pt)):
+                raise sec.error("points", f"point {i}: expected [x, y] in metres, got {pt!r}")
+            points.append((float(pt[0]), float(pt[1])))
+        p = cls(tuple(points), sec.number("reach_radius", min=0.01), sec.integer("laps", min=1),
+                sec.number("speed", min=0.0))
+        sec.finish()
+        return p
+
+
+@dataclass(frozen=True)
+class Reached:
+    lap: int  # 0-based
+    index: int  # into points
+    distance: float  # m, of the estimated pose from the point when it counted as reached
+
+
+class WaypointFollower:
+    def __init__(self, params: WaypointParams) -> None:
+        self.params = params
+        self.lap = 0
+        self.index = 0
+        self.reached: list[Reached] = []
+
+    @property
+    def done(self) -> bool:
+        return self.lap >= self.params.laps
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        return None if self.done else self.params.points[self.index]
+
+    def update(self, pose: Pose2) -> float | None:
+        """The target direction (rad, world) from the estimated pose; None once every lap is driven.
+        Every point within reach is passed at once (two points closer than the radius count together)."""
+        while (goal := self.goal) is not None:
+            d = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+            if d > self.params.reach_radius:
+                return math.atan2(goal[1] - pose.y, goal[0] - pose.x)
+            self.reached.append(Reached(self.lap, self.index, d))
+            self.index += 1
+            if self.index == len(self.params.points):
+                self.index, self.lap = 0, self.lap + 1
+        return None
