@@ -42,6 +42,9 @@ def main() -> None:
           f"{LASER_ANGLES.size} beams; {int((vfh.grid.c > 0).sum())} cells occupied")
     print(f"VFH+ step with a new scan:  {median_ms(with_scan, n=200, warmup=5) * 1e3:7.0f} us")
     print(f"VFH+ step without a scan:   {median_ms(without_scan, n=200, warmup=5) * 1e3:7.0f} us")
+    vfh.grid.c[:] = np.random.default_rng(1).integers(1, NAV.vfh.c_max + 1, vfh.grid.c.shape)
+    held = median_ms(without_scan, n=200, warmup=5) * 1e3
+    print(f"VFH+ step, every cell held: {held:7.0f} us (the worst case)")
     loc = Localiser(NAV.localisation)
     state = {"t": 0.0}
     loc.predict(0.0, Pose2(0.0, 0.0, 0.0), 0.0)

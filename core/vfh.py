@@ -96,9 +96,16 @@ def primary_histogram(c: NDArray[np.int16], dx: NDArray[np.float64], dy: NDArray
     m = cv * cv * (p.magnitude_a - b * d2)
     beta = np.arctan2(y, x)
     gamma = np.arcsin(np.minimum(1.0, p.enlarged / np.maximum(np.sqrt(d2), 1e-9)))
-    k = np.arange(p.n_sectors) * p.sector
-    off = np.abs(np.remainder(k[None, :] - beta[:, None] + math.pi, 2.0 * math.pi) - math.pi)
-    result: NDArray[np.float64] = m @ (off <= gamma[:, None])
+    # each cell covers the sectors lo..hi (k alpha within beta +- gamma, at most half the circle): a
+    # difference array over two turns, summed and folded, costs O(cells + sectors), not their product
+    n = p.n_sectors
+    lo = np.ceil((beta - gamma) / p.sector)
+    count = np.floor((beta + gamma) / p.sector) - lo + 1.0
+    start = np.remainder(lo, n).astype(np.intp)
+    diff = (np.bincount(start, m, 2 * n + 1)
+            - np.bincount(start + np.maximum(count, 0.0).astype(np.intp), m, 2 * n + 1))
+    acc = np.cumsum(diff[:2 * n])
+    result: NDArray[np.float64] = acc[:n] + acc[n:]
     return result
 
 

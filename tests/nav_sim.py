@@ -5,6 +5,7 @@ fixes at 10 Hz from landmarks hung with alignment errors (the cause of Figure 13
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -49,12 +50,26 @@ def clearance(x: float, y: float) -> float:
 class Run:
     truth: list[Pose2] = field(default_factory=list)
     estimate: list[Pose2] = field(default_factory=list)
-    fix_errors: list[float] = field(default_factory=list)  # m, each fix against the truth
+    fix_offsets: list[tuple[int, float, float]] = field(default_factory=list)  # landmark, fix - truth (m)
     clearance: list[float] = field(default_factory=list)
     reached_truth: list[float] = field(default_factory=list)  # m, truth from the point when reached
     commands: list[NavCommand] = field(default_factory=list)
     localiser: Localiser | None = None
     follower: WaypointFollower | None = None
+
+    def errors(self) -> list[float]:
+        """m, the estimate against the truth at each cycle."""
+        return [math.hypot(e.x - t.x, e.y - t.y) for e, t in zip(self.estimate, self.truth, strict=True)]
+
+    def estimate_steps(self) -> list[float]:
+        """m, how far the estimate's error moves from one cycle to the next (its track's jumps)."""
+        d = [(e.x - t.x, e.y - t.y) for e, t in zip(self.estimate, self.truth, strict=True)]
+        return [math.dist(a, b) for a, b in itertools.pairwise(d)]
+
+    def fix_jumps(self) -> list[float]:
+        """m, how far the fixes' error moves where the landmark in view changes (Figure 13's cuts)."""
+        f = self.fix_offsets
+        return [math.dist(a[1:], b[1:]) for a, b in itertools.pairwise(f) if a[0] != b[0]]
 
 
 def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: float = 1.5,
@@ -86,8 +101,8 @@ def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: floa
         localiser.predict(t, odo, odometry.distance)
         if t >= next_fix - 1e-9:
             next_fix += FIX_PERIOD
-            fix = _fix(truth, errors, rng, t)
-            out.fix_errors.append(math.hypot(fix.x - truth.x, fix.y - truth.y))
+            landmark, fix = _fix(truth, errors, rng, t)
+            out.fix_offsets.append((landmark, fix.x - truth.x, fix.y - truth.y))
             localiser.fix(fix)
         ranges = None
         if t >= next_scan - 1e-9:
@@ -114,7 +129,8 @@ def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: floa
     return out
 
 
-def _fix(truth: Pose2, errors: list[tuple[float, float, float]], rng: np.random.Generator, t: float) -> Fix:
+def _fix(truth: Pose2, errors: list[tuple[float, float, float]], rng: np.random.Generator,
+         t: float) -> tuple[int, Fix]:
     """The StarGazer's fix through the landmark nearest overhead (the sensor is at the robot's centre):
     the pose in the landmark's true frame, read as if the landmark hung where the map says."""
     i = min(range(len(LANDMARKS)), key=lambda j: math.dist(LANDMARKS[j], (truth.x, truth.y)))
@@ -123,8 +139,8 @@ def _fix(truth: Pose2, errors: list[tuple[float, float, float]], rng: np.random.
     c, s = math.cos(eh), math.sin(eh)
     rx, ry = truth.x - mx - ex, truth.y - my - ey
     x, y = mx + c * rx + s * ry, my - s * rx + c * ry
-    return Fix(t, x + rng.normal(0, 0.01), y + rng.normal(0, 0.01),
-               truth.heading - eh + math.radians(rng.normal(0, 0.3)))
+    return i, Fix(t, x + rng.normal(0, 0.01), y + rng.normal(0, 0.01),
+                  truth.heading - eh + math.radians(rng.normal(0, 0.3)))
 
 
 def _scan(scene: Scene, truth: Pose2, rng: np.random.Generator) -> NDArray[np.float64]:

@@ -16,7 +16,7 @@ from core.config import ConfigError
 from core.description import wrap_pi
 from core.navigation_config import DEFAULT_PATH, NavigationConfig
 from core.odometry import Pose2
-from core.vfh import VfhPlus, binary_histogram, masked_histogram, select
+from core.vfh import VfhPlus, binary_histogram, masked_histogram, primary_histogram, select
 from core.vfh_grid import CertaintyGrid
 from pybullet_world.raycast import Scene, planar_directions
 
@@ -41,6 +41,17 @@ def scene_of(obstacles: list[tuple[float, float, float]], pose: Pose2) -> Scene:
     for dx, dy, r in obstacles:
         s.add_cylinder((pose.x + dx, pose.y + dy, 0.0), (pose.x + dx, pose.y + dy, 1.0), r)
     return s
+
+
+def window(cells: list[tuple[int, int, int]], fx: float,
+           fy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A grid holding `cells` (i, j, certainty) and each cell centre's offset from a robot at (fx, fy)
+    inside the centre cell."""
+    c = np.zeros((P.cells, P.cells), np.int16)
+    for i, j, v in cells:
+        c[i, j] = v
+    coords = (np.arange(P.cells) - P.cells // 2 + 0.5) * P.cell
+    return c, np.broadcast_to(coords[:, None] - fx, c.shape), np.broadcast_to(coords[None, :] - fy, c.shape)
 
 
 def sectors_of(steer_sector: float) -> set[int]:
@@ -118,13 +129,7 @@ def test_masked_sectors_respect_the_turning_circles(cells: list[tuple[int, int, 
     """A sure cell inside the enlarged circle the robot would sweep turning right (left) at full rate at
     its speed closes every direction from it round to the back on that side; nothing else is closed
     (straight back stays open while either side has no such cell)."""
-    c = np.zeros((P.cells, P.cells), np.int16)
-    for i, j, v_c in cells:
-        c[i, j] = v_c
-    half = P.cells // 2
-    coords = (np.arange(P.cells) - half + 0.5) * P.cell
-    dx = np.broadcast_to(coords[:, None] - fx, c.shape)
-    dy = np.broadcast_to(coords[None, :] - fy, c.shape)
+    c, dx, dy = window(cells, fx, fy)
     masked = masked_histogram(np.zeros(N, bool), c, dx, dy, heading, v, P)
     r = v / P.max_turn_rate
     right_centre = (r * math.sin(heading), -r * math.cos(heading))
@@ -145,6 +150,9 @@ def test_masked_sectors_respect_the_turning_circles(cells: list[tuple[int, int, 
         by_right = rel_k <= 0 and (phi_r < rel_k or phi_r == -math.pi)  # no limit: turn in place
         by_left = (rel_k >= 0 and (rel_k < phi_l or phi_l == math.pi)) or (rel_k == -math.pi
                                                                           and phi_l == math.pi)
+        limits = [phi for phi in (phi_r, phi_l) if abs(phi) < math.pi]  # those a cell set
+        if any(abs(rel_k - phi) < 1e-9 for phi in limits):
+            continue  # the sector's direction is the limit's to rounding: either answer is right
         assert masked[k] == (not (by_right or by_left)), (k, rel_k, phi_r, phi_l)
 
 
@@ -210,3 +218,28 @@ def test_the_parameters_name_file_and_key(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"vfh\.sector_deg: must divide 360"):
         NavigationConfig.load(bad, DESC)
     assert (P.cells, N, P.enlarged) == (31, 72, 0.5)  # the paper's 3 x 3 m window, 0.4 m + 0.1 m
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, P.cells - 1), st.integers(0, P.cells - 1), st.integers(1, P.c_max)),
+                min_size=1, max_size=40), st.floats(0.0, 0.099), st.floats(0.0, 0.099))
+def test_the_primary_histogram_is_the_sum_over_enlarged_cells(cells: list[tuple[int, int, int]], fx: float,
+                                                              fy: float) -> None:
+    """H^p_k = sum of c^2 (a - b d^2) over the cells whose direction is within gamma = asin(r_r+s / d)
+    of sector k's (VFH+ eq. 3-5), written out cell by cell."""
+    c, dx, dy = window(cells, fx, fy)
+    d_max = math.sqrt(2.0) * (P.cells // 2) * P.cell
+    b = (P.magnitude_a - 1.0) / d_max ** 2
+    expected = np.zeros(N)
+    tie = np.zeros(N, bool)  # a sector's edge on a cell's gamma to rounding: either answer is right
+    for i, j in {(i, j) for i, j, _ in cells}:
+        x, y = float(dx[i, j]), float(dy[i, j])
+        d = math.hypot(x, y)
+        gamma = math.asin(min(1.0, P.enlarged / d))
+        for k in range(N):
+            off = abs(wrap_pi(k * P.sector - math.atan2(y, x)))
+            tie[k] |= abs(off - gamma) < 1e-9
+            if off <= gamma:
+                expected[k] += float(c[i, j]) ** 2 * (P.magnitude_a - b * d * d)
+    got = primary_histogram(c, dx, dy, P)
+    assert np.allclose(got[~tie], expected[~tie], rtol=1e-9, atol=1e-6)
