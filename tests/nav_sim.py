@@ -51,6 +51,7 @@ class Run:
     truth: list[Pose2] = field(default_factory=list)
     estimate: list[Pose2] = field(default_factory=list)
     fix_offsets: list[tuple[int, float, float]] = field(default_factory=list)  # landmark, fix - truth (m)
+    misreads: int = 0  # fixes through a wrong landmark id
     clearance: list[float] = field(default_factory=list)
     reached_truth: list[float] = field(default_factory=list)  # m, truth from the point when reached
     commands: list[NavCommand] = field(default_factory=list)
@@ -73,7 +74,8 @@ class Run:
 
 
 def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: float = 1.5,
-               wheel_error: float = 0.005, max_time: float = 300.0) -> Run:
+               wheel_error: float = 0.005, misread: float = 0.02, max_time: float = 300.0) -> Run:
+    """`misread`: the share of fixes (after the first) that name a neighbouring landmark's id."""
     rng = np.random.default_rng(seed)
     control = DESC.control
     dt = 1.0 / control.rate_hz
@@ -102,7 +104,13 @@ def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: floa
         if t >= next_fix - 1e-9:
             next_fix += FIX_PERIOD
             landmark, fix = _fix(truth, errors, rng, t)
-            out.fix_offsets.append((landmark, fix.x - truth.x, fix.y - truth.y))
+            if localiser.ready and rng.random() < misread:  # the fix lands ~1 m off: an outlier
+                wrong = LANDMARKS[int(rng.integers(len(LANDMARKS)))]
+                mx, my = LANDMARKS[landmark]
+                fix = Fix(fix.t, fix.x + wrong[0] - mx, fix.y + wrong[1] - my, fix.heading)
+                out.misreads += wrong != (mx, my)
+            else:
+                out.fix_offsets.append((landmark, fix.x - truth.x, fix.y - truth.y))
             localiser.fix(fix)
         ranges = None
         if t >= next_scan - 1e-9:

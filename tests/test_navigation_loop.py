@@ -1,5 +1,6 @@
 """Test 2 in closed loop (tests/nav_sim.py): the waypoint follower and VFH+ drive the course twice
-round the four cylinders on the localiser's estimate from drifting wheels and misaligned landmarks."""
+round the four cylinders on the localiser's estimate from drifting wheels, misaligned landmarks and
+misread landmark ids."""
 
 from __future__ import annotations
 
@@ -24,10 +25,12 @@ def test_the_course_twice_without_collision(seed: int) -> None:
     assert min(run.clearance) > 0.0  # the robot's disc never touched a cylinder
     jumps, steps = run.fix_jumps(), run.estimate_steps()
     assert max(steps) < max(jumps) / 4  # the fixes' cuts blended in, not stepped
+    assert run.misreads > 10 and run.localiser.rejected == run.misreads and run.localiser.relocated == 0
     print(f"\nseed {seed}: {len(run.commands) / 50:.1f} s, waypoints reached at truth distances "
           f"{', '.join(f'{d:.3f}' for d in run.reached_truth)} m; "
           f"minimum clearance {min(run.clearance):.3f} m; "
           f"pose error mean {statistics.fmean(errors):.3f} max {max(errors):.3f} m (fixes: mean "
           f"{statistics.fmean(abs(complex(dx, dy)) for _, dx, dy in run.fix_offsets):.3f}); "
           f"landmark-change jumps of the fixes max {max(jumps):.3f} m, of the estimate per cycle max "
-          f"{max(steps):.4f} m; fixes accepted {run.localiser.accepted}, rejected {run.localiser.rejected}")
+          f"{max(steps):.4f} m; fixes accepted {run.localiser.accepted}, rejected {run.localiser.rejected} "
+          f"of {run.misreads} misread")
