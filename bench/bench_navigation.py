@@ -5,6 +5,7 @@ lab's four cylinders from the course of test 2 (tests/nav_sim.py)."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from pathlib import Path
@@ -22,6 +23,9 @@ from core.vfh import VfhPlus  # noqa: E402
 
 
 def main() -> None:
+    # takes no options; --help says what it measures (main's bench.timing.no_options, once merged)
+    fmt = argparse.RawDescriptionHelpFormatter
+    argparse.ArgumentParser(description=__doc__, formatter_class=fmt).parse_args()
     rng = np.random.default_rng(0)
     scene = lab_scene()
     poses = [Pose2(1.0, 1.5 + 0.01 * k, math.pi / 2) for k in range(300)]  # up the first leg
