@@ -5,7 +5,6 @@ lab's four cylinders from the course of test 2 (tests/nav_sim.py)."""
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
@@ -16,16 +15,14 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 import numpy as np  # noqa: E402
 from nav_sim import LASER_ANGLES, NAV, _scan, lab_scene  # noqa: E402
 
-from bench.timing import median_ms  # noqa: E402
+from bench.timing import median_ms, no_options  # noqa: E402
 from core.localisation import Fix, Localiser  # noqa: E402
 from core.odometry import Pose2  # noqa: E402
 from core.vfh import VfhPlus  # noqa: E402
 
 
 def main() -> None:
-    # takes no options; --help says what it measures (main's bench.timing.no_options, once merged)
-    fmt = argparse.RawDescriptionHelpFormatter
-    argparse.ArgumentParser(description=__doc__, formatter_class=fmt).parse_args()
+    no_options(__doc__)
     rng = np.random.default_rng(0)
     scene = lab_scene()
     poses = [Pose2(1.0, 1.5 + 0.01 * k, math.pi / 2) for k in range(300)]  # up the first leg
