@@ -89,6 +89,9 @@ class TimedLink:
         n: int = self.port.in_waiting
         return n
 
+    def reset_input_buffer(self) -> None:
+        self.port.reset_input_buffer()
+
     def close(self) -> None:
         self.port.close()
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from core.protocols import encoder_board as eb
 from firmware_emulators.mae2 import Mae2, Period
+from firmware_emulators.rx_timeout import TimedReceiver
 from firmware_emulators.serial_device import Emission
 
 FIRMWARE = (1, 0, 0)
@@ -40,7 +41,7 @@ class EncoderBoard:
         self.serial = serial
         self.rate = eb.DEFAULT_RATE
         self.truth = EncoderBoardTruth((0.0,) * eb.CHANNELS)
-        self.rx = eb.FrameDecoder()
+        self.rx = TimedReceiver(eb.FrameDecoder())
         self._latest: list[Period | None] = [None] * eb.CHANNELS
         self._presses = [0, 0]
         self._n = 1  # next frame index at the current rate
@@ -73,7 +74,7 @@ class EncoderBoard:
             self._send(tf, self._sample(tf), out)
             self._n += 1
         self._capture(t)
-        for frame in self.rx.feed(rx):
+        for frame in self.rx.feed((t - self.power_on) * self.clock_scale, rx):
             self._command(t, frame, out)
         return out
 

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from core.protocols.stream import DecodeStats
 from firmware_emulators.kinect_wire import Mode, ModeDecoder, encode_frame
+from firmware_emulators.rx_timeout import TimedReceiver
 from firmware_emulators.serial_device import Emission
 
 # Kinect v1 depth camera: 58.5 x 45.6 deg, as the driver plugin reports (HFOV/VFOV properties).
@@ -133,7 +134,7 @@ class KinectEmulator:
 
     def __init__(self, seed: int = 0) -> None:
         self._rng = np.random.default_rng(seed)
-        self._decoder = ModeDecoder()
+        self._decoder = TimedReceiver(ModeDecoder())
         self.mode: Mode | None = None  # None until the driver starts a stream
         self.frame_index = 0
         self._truth: DepthTruth | None = None
@@ -151,7 +152,7 @@ class KinectEmulator:
         return None if self._next_tick is None else self._next_tick / FPS
 
     def step(self, t: float, rx: bytes = b"") -> list[Emission]:
-        for mode in self._decoder.feed(rx):
+        for mode in self._decoder.feed(t, rx):
             if mode not in MODES:
                 self._decoder.stats.count("unsupported_mode")
                 continue

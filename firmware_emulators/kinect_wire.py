@@ -61,7 +61,11 @@ def decode_frame(data: bytes) -> Frame:
 
 
 class ModeDecoder(StreamDecoder[Mode]):
-    """The driver's mode messages, resynchronising on the magic after garbage."""
+    """The driver's mode messages, resynchronising on the magic after garbage. Holds at most one
+    message's 16 bytes; RESYNC = 16 (garbage ending in the magic's first bytes runs into one message)."""
+
+    MAX_PENDING = _MODE.size
+    RESYNC = _MODE.size
 
     def _decode(self, buf: bytearray) -> list[Mode]:
         out = []
@@ -74,9 +78,10 @@ class ModeDecoder(StreamDecoder[Mode]):
                 self._drop(buf, start)
                 continue
             _, w, h, fps = _MODE.unpack_from(buf)
-            del buf[:_MODE.size]
             if not (0 < w * h <= MAX_PIXELS and fps > 0):
+                self._drop(buf, _MODE.size)
                 self.stats.malformed += 1
                 continue
+            self._take(buf, _MODE.size)
             out.append(Mode(w, h, fps))
         return out

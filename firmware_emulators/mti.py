@@ -33,6 +33,7 @@ from firmware_emulators.imu_model import (
     quat_mul,
     quat_to_matrix,
 )
+from firmware_emulators.rx_timeout import TimedReceiver
 from firmware_emulators.serial_device import Emission
 
 __all__ = ["MODELS", "ImuTruth", "MtiEmulator", "MtiModel"]
@@ -111,7 +112,7 @@ class MtiEmulator:
         self.stored = Settings(output=list(self.model.default_output))
         self.baudrate = xbus.BAUD_BY_CODE[self.stored.baud_code]
         self.truth = AT_REST
-        self.rx = xbus.XbusDecoder()
+        self.rx = TimedReceiver(xbus.XbusDecoder())
         self.power_on = power_on
         self.tx_overflow = 0  # data messages lost because the baud rate could not carry them
         self._reboot(power_on)
@@ -132,7 +133,7 @@ class MtiEmulator:
     def step(self, t: float, rx: bytes) -> list[Emission]:
         out: list[Emission] = []
         self._advance(t, out)
-        for msg in self.rx.feed(rx):
+        for msg in self.rx.feed(self._device_time(t), rx):
             self._command(t, msg, out)
             self._advance(t, out)
         return out

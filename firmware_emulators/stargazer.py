@@ -17,6 +17,7 @@ import numpy as np
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose
 from core.protocols.stream import DecodeStats
+from firmware_emulators.rx_timeout import TimedReceiver
 from firmware_emulators.serial_device import Emission
 
 
@@ -69,7 +70,7 @@ class StarGazer:
         self.update_delay = update_delay
         self.missed_calc_stops = missed_calc_stops
         self._rng = np.random.default_rng(seed)
-        self._decoder = sg.StarGazerDecoder()
+        self._decoder = TimedReceiver(sg.StarGazerDecoder())
         self.params = dict(PARAMETERS)
         self._staged: dict[str, str] = {}
         self._truth = StarGazerTruth(0.0, 0.0, 0.0, 0.0)
@@ -132,7 +133,7 @@ class StarGazer:
             self._update_at = None
         while self._next_result is not None and self._next_result <= t:
             out.append(self._emit_result())
-        for frame in self._decoder.feed(rx):
+        for frame in self._decoder.feed(t, rx):
             if isinstance(frame, Message) and frame.kind in "@#":
                 out += [Emission(t, b) for b in self._answer(frame, t)]
             else:

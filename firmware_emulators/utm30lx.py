@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, ScipStatus
 from core.protocols.stream import DecodeStats
+from firmware_emulators.rx_timeout import TimedReceiver
 from firmware_emulators.serial_device import Emission
 
 # Error values (table 4 of C-42-03320B, UTM-30LX): what is sent instead of a distance.
@@ -78,7 +79,7 @@ class Utm30lx:
         self.noise = noise
         self._rng = np.random.default_rng(seed)
         self._truth: NDArray[np.float64] = np.full(spec.steps, np.inf)
-        self._commands = scip2.CommandDecoder()
+        self._commands = TimedReceiver(scip2.CommandDecoder())
         self._laser = False
         self._time_adjust = False
         self._timer_zero = 0.0
@@ -139,7 +140,7 @@ class Utm30lx:
 
     def step(self, t: float, rx: bytes) -> list[Emission]:
         out = self._due_scans(t)
-        for cmd in self._commands.feed(rx):
+        for cmd in self._commands.feed(t, rx):
             answer = self._answer(cmd, t)
             if answer:
                 out.append(Emission(t, answer))

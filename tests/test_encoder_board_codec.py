@@ -127,3 +127,12 @@ def test_encode_decode_property(p: int, k: float) -> None:
     t_on, t_off = pwm_times(p, k)
     assert (t_on + t_off) * k == pytest.approx(4098e-6)  # the period scales with the oscillator only
     assert position_from_pwm(round(t_on * eb.TIMER_HZ), round(t_off * eb.TIMER_HZ)) == p
+
+
+def test_a_false_length_does_not_hold_good_frames_back() -> None:
+    good = eb.encode_identify()
+    d = eb.FrameDecoder()
+    assert d.feed(b"\xa5\x5a\x01\x10\xfe") == []  # noise that reads as the header of a 254-byte payload
+    for _ in range(40):
+        assert d.feed(good) == [eb.Frame(eb.VERSION, eb.Type.IDENTIFY, b"")]
+    assert d.stats.other == {"false_header": 1} and d.stats.dropped_bytes == 5 and d.pending == 0

@@ -201,3 +201,12 @@ def test_driver_unwraps_sequence_and_board_time() -> None:
     assert [s.seq for s in samples] == [65534, 65535, 65536, 65537]
     assert np.allclose(np.diff([s.t for s in samples]), 0.004)
     assert all(p == 2048 for s in samples for p in s.position)
+
+
+def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
+    board = EncoderBoard(seed=3)
+    sends = {0.0101: eb.encode_identify()[:4]}  # sync, version, type: the length never comes
+    sends.update({0.2001 + 0.01 * i: eb.encode_identify() for i in range(24)})
+    frames = run(board, 0.0, 0.5, sends=sends)
+    assert [f.type for _, f in frames if f.type != eb.Type.SAMPLE] == [eb.Type.IDENTITY] * 24
+    assert board.rx.stats.other == {"timed_out": 1} and board.rx.stats.dropped_bytes == 4

@@ -18,6 +18,8 @@ import pytest
 from conftest import lead_hil, project_env
 from core.drivers.hokuyo import HokuyoLaser, LaserConfig, LaserScan
 from core.drivers.serialport import open_port
+from core.protocols import scip2
+from core.protocols.scip2 import Measure
 from firmware_emulators.serial_device import Emission
 from firmware_emulators.utm30lx import Utm30lx
 from hil.pty import PtyPort
@@ -202,3 +204,69 @@ def test_a_sensor_reporting_impossible_parameters_is_refused_by_name() -> None:
             stop.set()
             runner.join()
             link.close()
+
+
+UTM_PP = {"DMIN": 23, "DMAX": 60000, "ARES": 1440, "AMIN": 0, "AMAX": 1080, "AFRT": 540, "SCAN": 2400}
+
+
+def streamed(stamps: list[int], after: bytes = b"") -> tuple[list[LaserScan], HokuyoLaser]:
+    """What the driver makes of MD scans with these timer stamps (the last one followed by `after` in
+    the same write), each read on its own: the pty drops what does not fit its buffer."""
+    measure = Measure("MD", 0, 1080, 1, 0, 0)
+    wire = [scip2.encode_scan(measure.command_line().echo, "99", s, np.full(1081, 1000), 3) for s in stamps]
+    wire[-1] += after
+    with PtyPort() as pty:
+        link = open_port(pty.slave_path, 115200, timeout=0.01)
+        try:
+            laser = HokuyoLaser(link)
+            laser.params, laser.measure = dict(UTM_PP), measure  # as start() leaves them
+            scans: list[LaserScan] = []
+            for chunk in wire:
+                assert pty.write(chunk) == len(chunk)
+                for _ in range(5):
+                    scans += laser.poll()
+        finally:
+            link.close()
+    return scans, laser
+
+
+def test_nonsense_after_a_good_scan_in_the_same_read_loses_nothing() -> None:
+    scans, laser = streamed([1000], b"GD0540054001\n00P\n\x7f\x7f\x7f\x7fl\n0m0=\n\nPP\n\xb00P\n\n")
+    assert [s.timestamp_ms for s in scans] == [1000] and laser.decoder.stats.malformed == 1
+
+
+def test_one_early_stamp_is_dropped_not_taken_for_a_wrap() -> None:
+    scans, laser = streamed([1000, 1025, 1050, 1050 - 1050, 1075, 1100])
+    assert [s.t for s in scans] == [1.0, 1.025, 1.05, 1.075, 1.1]
+    assert (laser.stats.time_jumps, laser.stats.missed_scans) == (1, 0)
+
+
+def test_a_timer_reset_keeps_the_time_line_going() -> None:
+    scans, laser = streamed([5000, 5025, 0, 25, 50])
+    # the first stamp after the reset is dropped (unconfirmed); it counts as one period after 5025
+    assert [s.t for s in scans] == [5.0, 5.025, 5.075, 5.1]
+    assert (laser.stats.time_jumps, laser.stats.missed_scans) == (1, 0)
+
+
+def test_the_24_bit_timer_wraps_and_lost_scans_are_counted() -> None:
+    top = (1 << 24) - 30
+    scans, laser = streamed([top, top + 25, 20, 95])  # 20: past the wrap; 95: two scans lost
+    assert [s.t for s in scans] == [top / 1000, (top + 25) / 1000, ((1 << 24) + 20) / 1000,
+                                    ((1 << 24) + 95) / 1000]
+    assert (laser.stats.time_jumps, laser.stats.missed_scans) == (0, 2)
+
+
+@pytest.mark.parametrize("emulator", ["pty"], indirect=True)
+def test_the_emulator_process_answers_unicode_digits_with_a_status(emulator: str) -> None:
+    link = open_port(emulator, 115200, timeout=0.05)
+    try:
+        link.write(b"MD0\xb900108001000\nQT\n")
+        want = scip2.encode_reply(b"MD0\xb900108001000", "01") + scip2.encode_reply(b"QT", "00")
+        got = b""
+        for _ in range(100):
+            got += link.read(4096)
+            if len(got) >= len(want):
+                break
+    finally:
+        link.close()
+    assert got == want  # and the process is still there to answer QT

@@ -291,3 +291,19 @@ def test_driver_unwraps_the_packet_counter_and_sample_time() -> None:
     samples = MtiDriver(serial.serial_for_url("loop://")).feed(stream)
     assert [s.counter for s in samples] == [65534, 65535, 65536, 65537]
     assert np.allclose(np.diff([s.t for s in samples]), 0.01) and samples[-1].t > 2 ** 32 / 10_000
+
+
+def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
+    emu = configured("mti-300")
+    sends = {0.3: bytes.fromhex("FAFF30")}  # a header whose length byte never comes
+    sends.update({0.5 + 0.01 * i: xbus.encode(Mid.GOTO_CONFIG) for i in range(51)})
+    got = run(emu, 0.2, 1.1, sends)
+    assert [m.mid for _, m in got] == [Mid.GOTO_CONFIG_ACK] * 51
+    assert emu.rx.stats.other == {"timed_out": 1} and emu.rx.stats.dropped_bytes == 3
+
+
+def test_a_frame_in_pieces_within_the_timeout_is_one_request() -> None:
+    emu = configured("mti-300")
+    frame = xbus.encode(Mid.GOTO_CONFIG)
+    got = run(emu, 0.2, 0.5, {0.3: frame[:2], 0.35: frame[2:4], 0.4: frame[4:]})
+    assert [m.mid for _, m in got] == [Mid.GOTO_CONFIG_ACK] and emu.rx.stats.dropped_bytes == 0

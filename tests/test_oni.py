@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -108,3 +109,15 @@ def test_corrupted_files_raise_oni_errors_only(pos: int, junk: bytes) -> None:
             pass
     except oni.OniError:
         pass
+
+
+def test_16z_runs_stop_at_the_modes_pixel_count_before_they_cost_memory() -> None:
+    payload = b"\x00\x00" + b"\xfe" * (1 << 20)  # each run byte repeats the value 60 times: 62.9 M values
+    tracemalloc.start()
+    try:
+        with pytest.raises(oni.OniError, match="more than the mode's 76800 pixels"):
+            oni.decode_depth("16zP", payload, 320 * 240)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 8 << 20  # bytes

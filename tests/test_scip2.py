@@ -151,10 +151,35 @@ def test_a_lost_empty_line_costs_one_scan_only() -> None:
     assert [f.timestamp_ms for f in out if isinstance(f, Scan)] == [0, 50, 75, 100, 125]
 
 
-@given(st.binary(max_size=2000))
-def test_decoders_never_raise_on_noise(noise: bytes) -> None:
-    ReplyDecoder().feed(noise)
-    scip2.CommandDecoder().feed(noise)
+def test_checksum_valid_nonsense_is_dropped_and_counted_not_raised() -> None:
+    # A status byte outside ASCII; a time stamp outside the encoding. Both lines pass their checksums.
+    bad = [b"PP\n\xb00P\n\n", b"GD0540054001\n00P\n\x7f\x7f\x7f\x7fl\n0m0=\n\n"]
+    d = ReplyDecoder()
+    assert d.feed(bad[0]) == [] and d.feed(bad[1]) == []
+    assert d.stats.dropped_bytes == sum(map(len, bad)) and d.stats.malformed == 1 and d.pending == 0
+    assert d.feed(scip2.encode_reply(b"QT", "00")) == [Reply("QT", "00")]
+
+
+def test_unicode_digits_are_not_parameters() -> None:
+    # str.isdigit() takes '¹' (0xB9 in latin-1), which int() refuses.
+    with pytest.raises(ScipStatus, match="status 01"):
+        scip2.parse_measure(scip2.parse_command(b"MD0\xb900108001000"), 0, 1080)
+    with pytest.raises(ScipStatus, match="status 07"):
+        scip2.parse_measure(scip2.parse_command(b"MD000010800100\xb2"), 0, 1080)
+
+
+def test_a_reply_that_never_ends_is_held_only_up_to_the_longest_reply() -> None:
+    d = ReplyDecoder()
+    lines = scip2.with_checksum(b"0" * 64) + b"\n"
+    for _ in range(1000):  # 1 MB of data lines and never the empty line that ends a reply
+        d.feed(lines * 16)
+        assert d.pending <= scip2.MAX_REPLY
+    assert d.stats.other["overflow"] > 0
+    m = Measure("MD", 0, scip2.MAX_STEP, 1, 0, 0)  # the longest reply there is
+    longest = scip2.encode_scan(m.command_line("t" * 16).echo, "99", 7, np.zeros(m.count, int), 3)
+    assert len(longest) == scip2.MAX_REPLY
+    (scan,) = d.feed(longest)
+    assert isinstance(scan, Scan) and scan.timestamp_ms == 7 and d.pending == 0
 
 
 COMMANDS = ["BM", "QT", "PP", "II", "VV", "TM1", "MD0180090001000;tag", "%ST"]

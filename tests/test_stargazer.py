@@ -210,3 +210,26 @@ def test_landmark_dataclass_fits_the_emulator() -> None:
     dev.set_truth(StarGazerTruth(0.1, 0.0, 0.0, 0.6))
     out = step_until(dev, 0.1, {0.0: sg.command("CalcStart")})
     assert any(isinstance(f, Pose) and f.marker_id == 1 for f in out)
+
+
+def test_a_frame_over_the_message_limit_or_an_angle_past_a_turn_is_no_pose() -> None:
+    huge = b"~^I1|" + b"9" * 310 + b"|+1.00|+2.00|190.00`"  # 1e310 -> inf degrees, in one read
+    long_ok = b"~^I1|+1" + b"0" * 70 + b".00|+1.00|+2.00|190.00`"  # digits a float takes, past 80 bytes
+    d = StarGazerDecoder()
+    assert d.feed(huge + long_ok + b"~^I1|+400.00|+1.00|+2.00|190.00`") == []
+    assert d.stats.malformed == 3 and d.stats.dropped_bytes == d.stats.bytes_in
+    assert d.feed(Pose(1, 179.5, 1.0, 2.0, 190.0).encode()) == [Pose(1, 179.5, 1.0, 2.0, 190.0)]
+
+
+def test_a_driver_fed_an_absurd_angle_keeps_going() -> None:
+    with PtyPort() as pty:
+        link = open_port(pty.slave_path, 115200, timeout=0.02)
+        try:
+            drv = StarGazerDriver(link, MAP)
+            pty.write(b"~^I594|" + b"9" * 310 + b"|+0.00|+0.00|190.00`~^I594|+0.00|+0.00|+0.00|190.00`")
+            fixes: list[StarGazerFix] = []
+            for _ in range(20):
+                fixes += drv.poll()
+        finally:
+            link.close()
+    assert [f.landmark for f in fixes] == [594] and drv.decoder.stats.malformed == 1

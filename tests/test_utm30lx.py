@@ -151,3 +151,18 @@ def test_scene_known_ranges() -> None:
     scene = paper_arena()
     r = scene.ranges(1.0, 2.5, 0.0, np.array([0.0, math.pi / 2, math.pi, -math.pi / 2]))
     assert np.allclose(r, [0.75, 3.5, 1.0, 2.5])  # cylinder at (2, 2.5) r 0.25; walls at y 6, x 0, y 0
+
+
+def test_unicode_digits_in_a_command_are_refused_by_status() -> None:
+    # latin-1 0xB9 is '¹': str.isdigit() says yes, int() says no. The echo repeats the byte as sent.
+    dev = Utm30lx()
+    sent = [dev.step(0.001 * i, c) for i, c in enumerate([b"MD0\xb900108001000\n", b"GD000010800\xb9\n"])]
+    assert [e.data for e in sent[0] + sent[1]] == [scip2.encode_reply(b"MD0\xb900108001000", "01"),
+                                                  scip2.encode_reply(b"GD000010800\xb9", "03")]
+
+
+def test_a_half_command_times_out_on_the_sensors_clock() -> None:
+    dev = Utm30lx()
+    out = run(dev, {0.0: b"MD00001080", 0.05: b"010", 0.5: b"BM\n"}, 0.6)  # the rest comes too late
+    assert [(f.echo, f.status) for _, f in out] == [("BM", "00")]
+    assert dev.command_stats.other == {"timed_out": 1} and dev.command_stats.dropped_bytes == 13

@@ -195,3 +195,20 @@ def test_legacy_mtdata_round_trip(mode: int, settings: int, counter: int, data: 
 @given(st.lists(st.tuples(st.integers(0, 0xFFFF), st.integers(0, 0xFFFF)), max_size=32))
 def test_output_configuration_round_trip(config: list[tuple[int, int]]) -> None:
     assert xbus.decode_output_configuration(xbus.encode_output_configuration(config)) == config
+
+
+def test_a_false_extended_length_does_not_hold_good_frames_back() -> None:
+    good = xbus.encode(Mid.MTDATA, bytes(range(55)))
+    d = xbus.XbusDecoder()
+    assert d.feed(bytes.fromhex("FAFF32FF1FF9")) == []  # noise that reads as an 8185-byte frame's header
+    for _ in range(200):  # each good frame comes out as soon as it is in
+        assert d.feed(good) == [xbus.Message(Mid.MTDATA, bytes(range(55)))]
+    assert d.stats.other == {"false_header": 1} and d.stats.dropped_bytes == 6 and d.pending == 0
+
+
+def test_a_real_long_frame_arriving_slowly_is_still_decoded() -> None:
+    msg = xbus.Message(Mid.MTDATA2, bytes(range(256)) * 30)  # extended length, 7687 bytes
+    wire = xbus.encode(msg)
+    d = xbus.XbusDecoder()
+    got = [m for i in range(0, len(wire), 61) for m in d.feed(wire[i:i + 61])]
+    assert got == [msg] and d.stats.dropped_bytes == 0

@@ -25,6 +25,9 @@ from core.protocols.scip2 import Command, Measure, Reply, Scan
 
 DEFAULT_PATH = Path(str(resources.files("core") / "data" / "laser.toml"))
 NO_OBJECT = 1  # the UTM-30LX's error value for "no object in range"; reported as inf
+# Two scans more than this apart on the sensor's timer are not a gap in the stream but a jump of the
+# timer (one bad stamp, or a reset): 40 scans in a row would have to be lost for a real gap this long.
+TIME_JUMP_MS = 1000
 
 
 class LaserError(RuntimeError):
@@ -70,6 +73,7 @@ class LaserConfig:
 class LaserStats:
     scans: int = 0
     missed_scans: int = 0  # gaps in the sensor's timestamps
+    time_jumps: int = 0  # scans dropped because their timer stamp jumped (see TIME_JUMP_MS)
     unexpected: int = 0  # replies nobody asked for, or with a status other than 99
     empty_reads: int = 0  # port reads that timed out with nothing (a silent sensor)
     stale_bytes: int = 0  # input discarded before start (what piled up while nobody read)
@@ -92,7 +96,8 @@ class HokuyoLaser:
         self.measure: Measure | None = None
         self._queue: list[Reply | Scan] = []
         self._last_ms: int | None = None
-        self._wraps = 0
+        self._offset_ms = 0  # added to the 24-bit stamp: the wraps so far, and any re-anchoring
+        self._jump_ms: int | None = None  # a stamp that jumped, until the next scan confirms or refutes it
         self._angles: tuple[Measure, NDArray[np.float64]] | None = None  # the last measure's, computed once
 
     @classmethod
@@ -148,7 +153,7 @@ class HokuyoLaser:
         end = min(p["AMAX"], p["AFRT"] + math.floor(self.fov[1] / per_step + 1e-9))
         self.request(Command("BM"), ok=("00", "02"))  # 02: the laser was already on
         self.measure = Measure("MD", start, end, self.cluster, 0, 0)
-        self._last_ms = None  # a new stream: no gap to the last one
+        self._last_ms = self._jump_ms = None  # a new stream: no gap to the last one
         self.request(self.measure.command_line())
         return self.measure
 
@@ -165,7 +170,9 @@ class HokuyoLaser:
         for f in frames:
             if isinstance(f, Scan) and f.status == "99" and self.measure is not None \
                     and f.measure.params()[:11] == self.measure.params()[:11]:
-                out.append(self._scan(f))
+                scan = self._scan(f)
+                if scan is not None:
+                    out.append(scan)
             else:
                 self.stats.unexpected += 1
         return out
@@ -174,17 +181,28 @@ class HokuyoLaser:
     def period_ms(self) -> float:
         return 60000.0 / self.params["SCAN"]
 
-    def _scan(self, f: Scan) -> LaserScan:
+    def _scan(self, f: Scan) -> LaserScan | None:
+        stamp, period = f.timestamp_ms, self.period_ms * (f.measure.skip + 1)
         if self._last_ms is not None:
-            if f.timestamp_ms < self._last_ms:
-                self._wraps += 1
-            gap = (f.timestamp_ms - self._last_ms) % scip2.TIMESTAMP_MODULUS
-            self.stats.missed_scans += max(0, round(gap / (self.period_ms * (f.measure.skip + 1))) - 1)
-        self._last_ms = f.timestamp_ms
+            gap = (stamp - self._last_ms) % scip2.TIMESTAMP_MODULUS
+            if gap > TIME_JUMP_MS:
+                jump = self._jump_ms
+                if jump is None or (stamp - jump) % scip2.TIMESTAMP_MODULUS > TIME_JUMP_MS:
+                    self._jump_ms = stamp  # one stamp is not enough to tell a bad one from a reset
+                    self.stats.time_jumps += 1
+                    return None
+                # Two agree: the timer did jump. The time line goes on as if the first came one scan
+                # period after the last good one, so it stays monotonic.
+                self._offset_ms += round(self._last_ms + period) - jump
+                self._last_ms = jump
+                gap = (stamp - jump) % scip2.TIMESTAMP_MODULUS
+            if stamp < self._last_ms:
+                self._offset_ms += scip2.TIMESTAMP_MODULUS
+            self.stats.missed_scans += max(0, round(gap / period) - 1)
+        self._last_ms, self._jump_ms = stamp, None
         self.stats.scans += 1
-        return LaserScan(t=(self._wraps * scip2.TIMESTAMP_MODULUS + f.timestamp_ms) / 1000.0,
-                         angles=self.angles(f.measure), ranges=self.ranges(f.values),
-                         timestamp_ms=f.timestamp_ms)
+        return LaserScan(t=(self._offset_ms + stamp) / 1000.0, angles=self.angles(f.measure),
+                         ranges=self.ranges(f.values), timestamp_ms=stamp)
 
     def angles(self, m: Measure) -> NDArray[np.float64]:
         """The centre angle of each value (a cluster's middle step). Shared by the scans of one MD: do not

@@ -65,8 +65,30 @@ def encode_frame(type_: int, payload: bytes = b"", version: int = VERSION) -> by
     return SYNC + body + struct.pack("<H", crc16(body))
 
 
+MAX_FRAME = OVERHEAD + 255
+
+
+def _whole(buf: bytearray, at: int) -> int:
+    """Bytes of the frame whose sync is at `at` if it is all here and its CRC holds, else 0."""
+    if len(buf) - at < HEADER:
+        return 0
+    size = OVERHEAD + buf[at + 4]
+    end = at + size
+    if len(buf) < end:
+        return 0
+    with memoryview(buf) as view:
+        return size if crc16(view[at + 2:end - 2]) == buf[end - 2] | (buf[end - 1] << 8) else 0
+
+
 class FrameDecoder(StreamDecoder[Frame]):
-    """Frames of any version (the envelope and CRC never change); a bad CRC costs the sync byte."""
+    """Frames of any version (the envelope and CRC never change); a bad CRC costs the sync byte.
+
+    A length is trusted only once the CRC confirms it: while a frame is incomplete, a whole valid frame
+    after its sync shows that the header was noise. Holds at most MAX_PENDING = 262 bytes (the longest
+    frame); RESYNC = 262: a false header whose CRC happens to match swallows at most one longest frame."""
+
+    MAX_PENDING = MAX_FRAME
+    RESYNC = MAX_FRAME
 
     def _decode(self, buf: bytearray) -> list[Frame]:
         out: list[Frame] = []
@@ -78,20 +100,28 @@ class FrameDecoder(StreamDecoder[Frame]):
                 return out
             if start:
                 self._drop(buf, start)
-            if len(buf) < HEADER:
+            if len(buf) < HEADER or len(buf) < OVERHEAD + buf[4]:
+                if self._false_header(buf):
+                    continue
                 return out
-            end = HEADER + buf[4] + 2
-            if len(buf) < end:
-                return out
-            view = memoryview(buf)
-            if crc16(view[2:end - 2]) != buf[end - 2] | (buf[end - 1] << 8):
-                view.release()
+            size = _whole(buf, 0)
+            if not size:
                 self.stats.bad_checksum += 1
                 self._drop(buf, 1)
                 continue
-            view.release()
-            out.append(Frame(buf[2], buf[3], bytes(buf[HEADER:end - 2])))
-            del buf[:end]
+            out.append(Frame(buf[2], buf[3], bytes(buf[HEADER:size - 2])))
+            self._take(buf, size)
+
+    def _false_header(self, buf: bytearray) -> bool:
+        """Drop the sync of an incomplete frame if a whole valid frame follows it."""
+        at = buf.find(SYNC, 1)
+        while at > 0:
+            if _whole(buf, at):
+                self.stats.count("false_header")
+                self._drop(buf, 1)
+                return True
+            at = buf.find(SYNC, at + 1)
+        return False
 
 
 class ProtocolError(ValueError):

@@ -233,21 +233,23 @@ def decode_depth(codec: str, payload: bytes, pixels: int, where: int = 0) -> NDA
             raise OniError(f"NewData at {where}: {len(payload)} bytes of raw depth for {pixels} pixels")
         return np.frombuffer(payload, dtype="<u2").astype(np.uint16)
     if codec in ("16zT", "16zP"):
-        out = decode_16z(payload, table=codec == "16zT", where=where)
+        out = decode_16z(payload, table=codec == "16zT", where=where, limit=pixels)
         if out.size != pixels:
             raise OniError(f"NewData at {where}: {codec} gave {out.size} pixels, the mode has {pixels}")
         return out
     raise OniError(f"NewData at {where}: codec {codec!r} is not a depth codec this reader knows")
 
 
-def decode_16z(payload: bytes, *, table: bool, where: int = 0) -> NDArray[np.uint16]:
+def decode_16z(payload: bytes, *, table: bool, where: int = 0,
+               limit: int | None = None) -> NDArray[np.uint16]:
     """16z (values) or 16zT (indices into an embedded table of the frame's sorted distinct values).
 
     After the optional table (u16 n, n x u16 values) and the first value (u16): each byte below 0xE0 is
     two nibbles, each a difference d = previous - next encoded as d + 6, where a low nibble 0xD is padding
     and 0xF announces an escape; 0xFF is an escape alone; 0xE1-0xFE repeats the value 2*(byte - 0xE0)
     times. An escape byte with its top bit set is a difference + 192; otherwise it and the next byte are
-    the new value, big-endian.
+    the new value, big-endian. OniError once the values outnumber `limit` (the frame's pixels): a run
+    byte repeats up to 60 values, so a bad payload would otherwise grow 60 times its size.
     """
     pos = 0
     values: NDArray[np.uint16] | None = None
@@ -289,6 +291,8 @@ def decode_16z(payload: bytes, *, table: bool, where: int = 0) -> NDArray[np.uin
                     out.append(cur)
             else:
                 out.extend([cur] * (2 * (c - 0xE0)))
+                if limit is not None and len(out) > limit:  # runs are the only way to grow fast
+                    raise OniError(f"NewData at {where}: 16z gives more than the mode's {limit} pixels")
     except IndexError:
         raise OniError(f"NewData at {where}: 16z escape cut off at the payload's end") from None
     idx = np.array(out, dtype=np.uint16)

@@ -20,6 +20,10 @@ LINE_CHARS = 64  # data characters per line, before the checksum
 TIMESTAMP_MODULUS = 1 << 24  # the sensor's millisecond timer is 24 bits wide
 MEASURE_COMMANDS = {"GD": 3, "GS": 2, "MD": 3, "MS": 2}  # command -> characters per value
 INFO_COMMANDS = ("VV", "PP", "II")  # their data lines are KEY:VALUE;checksum
+MAX_STEP = 9999  # four decimal digits in a measurement command
+# The longest reply: echo (MD + 13 digits + ';' + 16-character tag), status, time stamp, then 10000
+# 3-character values in 64-character lines, each line + checksum + LF, and the closing LF.
+MAX_REPLY = (2 + 13 + 17 + 1) + 4 + 6 + 30000 + 2 * -(-30000 // LINE_CHARS) + 1
 STATUS_NAMES = {
     "00": "ok", "99": "scan data", "01": "bad start step", "02": "bad end step", "03": "bad cluster count",
     "04": "end step out of range", "05": "end step before start step", "06": "bad scan interval",
@@ -177,7 +181,7 @@ def parse_measure(cmd: Command, amin: int, amax: int) -> Measure:
         if name in ("skip", "scans") and not streaming:
             continue
         text = cmd.params[offset:offset + width]
-        if not text.isdigit():
+        if not (text.isascii() and text.isdigit()):  # int() refuses the other Unicode digits, e.g. '¹'
             raise ScipStatus(status)
         fields[name] = int(text)
     if not amin <= fields["start"] <= amax:
@@ -191,9 +195,12 @@ def parse_measure(cmd: Command, amin: int, amax: int) -> Measure:
 
 
 class CommandDecoder(StreamDecoder[Command]):
-    """Host bytes -> commands. SCIP ends a command with LF (CR accepted too); empty lines are ignored."""
+    """Host bytes -> commands. SCIP ends a command with LF (CR accepted too); empty lines are ignored.
+    Holds at most MAX_LINE bytes; garbage without an LF runs into the next line, so RESYNC = MAX_LINE + 1."""
 
     MAX_LINE = 64  # longer than any command: a runaway line is garbage
+    MAX_PENDING = MAX_LINE
+    RESYNC = MAX_LINE + 1
 
     def _decode(self, buf: bytearray) -> list[Command]:
         out: list[Command] = []
@@ -212,7 +219,7 @@ class CommandDecoder(StreamDecoder[Command]):
                 self._drop(buf, end + 1)
                 self.stats.malformed += 1
             else:
-                del buf[:end + 1]
+                self._take(buf, end + 1)
                 out.append(parse_command(line))
 
 
@@ -313,24 +320,32 @@ def _whole_scan(echo: bytes, status: str, lines: list[bytes]) -> Scan | None:
         return None  # LFs in the right places prove every line has 64 characters
     try:
         cmd = parse_command(echo)
-        m = parse_measure(cmd, 0, 9999)
+        m = parse_measure(cmd, 0, MAX_STEP)
+        stamp = decode_int(lines[0][:4])
         values = decode_values(a[:, :LINE_CHARS].tobytes() + last[:-1], m.nchars)
     except ValueError:
         return None
     if len(values) != m.count:
         return None
     remaining = int(cmd.params[11:13]) if m.streaming else 0
-    return Scan(echo.decode("ascii"), status, m, remaining, decode_int(lines[0][:4]), values)
+    return Scan(echo.decode("ascii"), status, m, remaining, stamp, values)
 
 
 def _status_ok(line: bytes) -> bool:
-    return len(line) == 3 and line[2] == checksum(line[:2])
+    """Two ASCII letters or digits and their checksum (bytes.isalnum() is ASCII only)."""
+    return len(line) == 3 and line[:2].isalnum() and line[2] == checksum(line[:2])
 
 
 class ReplyDecoder(StreamDecoder["Reply | Scan"]):
     """Sensor bytes -> replies and scans. A reply ends at an empty line; inside it, a line that fails its
     checksum drops the reply (and is looked at again as a possible echo, in case the empty line was
-    lost); lines before an echo are garbage. Counts: bad_checksum, malformed, dropped_bytes."""
+    lost); lines before an echo are garbage. Counts: bad_checksum, malformed, dropped_bytes.
+
+    Holds at most MAX_PENDING = MAX_REPLY bytes (the longest reply: steps 0..9999 in 3-character
+    values); RESYNC = MAX_REPLY: garbage can run into the first reply after it, never further."""
+
+    MAX_PENDING = MAX_REPLY
+    RESYNC = MAX_REPLY
 
     def _decode(self, buf: bytearray) -> list[Reply | Scan]:
         out: list[Reply | Scan] = []
@@ -340,7 +355,10 @@ class ReplyDecoder(StreamDecoder["Reply | Scan"]):
                 return out
             block = bytes(buf[:end])
             del buf[:end + 2]
+            dropped, frames = self.stats.dropped_bytes, len(out)
             self._block(block.split(b"\n"), out)
+            if len(out) > frames:  # what of the block was not dropped is the frame
+                self.stats.frame_bytes += end + 2 - (self.stats.dropped_bytes - dropped)
 
     def _block(self, lines: list[bytes], out: list[Reply | Scan]) -> None:
         i = 0
@@ -393,7 +411,7 @@ class ReplyDecoder(StreamDecoder["Reply | Scan"]):
         if name in MEASURE_COMMANDS and data and status in ("00", "99"):
             try:
                 cmd = parse_command(echo)
-                m = parse_measure(cmd, 0, 9999)
+                m = parse_measure(cmd, 0, MAX_STEP)
                 remaining = int(cmd.params[11:13]) if m.streaming else 0
                 stamp = decode_int(data[0]) if len(data[0]) == 4 else -1
                 values = decode_values(b"".join(data[1:]), m.nchars)

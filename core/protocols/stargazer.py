@@ -21,7 +21,8 @@ from core.protocols.stream import StreamDecoder
 STX = ord("~")
 ETX = ord("`")
 KINDS = "@#!$*^"  # read, write/command, ack, read reply, message, result
-MAX_MESSAGE = 80  # longer than any message: a runaway frame is garbage
+MAX_MESSAGE = 80  # bytes from STX to ETX: longer than any message, so a longer frame is garbage
+MAX_ANGLE = 360.0  # degrees: the firmware sends -180..180; anything outside a turn is not an angle
 _TEXT = re.compile(rb"[\x21-\x7e]*\Z")  # no spaces or control characters inside a message
 
 
@@ -71,7 +72,7 @@ def command(name: str) -> bytes:
 
 DEAD_ZONE = Message("*", "DeadZone")
 PARAMETER_UPDATE = Message("!", "ParameterUpdate")
-_NUMBER = re.compile(r"[+-]?\d+(\.\d+)?\Z")
+_NUMBER = re.compile(r"[+-]?[0-9]{1,6}(\.[0-9]{1,6})?\Z")  # cm or degrees: 6 digits are 10 km
 
 
 def parse(body: bytes) -> Message | Pose | None:
@@ -91,11 +92,18 @@ def parse(body: bytes) -> Message | Pose | None:
     if not all(_NUMBER.match(p) for p in parts[1:]):
         return None
     angle, x, y, z = (float(p) for p in parts[1:])
+    if abs(angle) > MAX_ANGLE:
+        return None
     return Pose(int(ident), angle, x, y, z, mode)
 
 
 class StarGazerDecoder(StreamDecoder["Message | Pose"]):
-    """Bytes -> messages and poses, in either direction. Resynchronises on STX; counts what it drops."""
+    """Bytes -> messages and poses, in either direction. Resynchronises on STX; counts what it drops.
+    Holds at most MAX_MESSAGE bytes, and a frame longer than that is dropped however it arrives; a new
+    STX ends any garbage, so RESYNC = MAX_MESSAGE + 1 (garbage's last `~` may run into one frame)."""
+
+    MAX_PENDING = MAX_MESSAGE
+    RESYNC = MAX_MESSAGE + 1
 
     def _decode(self, buf: bytearray) -> list[Message | Pose]:
         out: list[Message | Pose] = []
@@ -117,11 +125,11 @@ class StarGazerDecoder(StreamDecoder["Message | Pose"]):
                     self._drop(buf, len(buf))
                     self.stats.malformed += 1
                 break
-            frame = parse(bytes(buf[1:end]))
+            frame = parse(bytes(buf[1:end])) if end < MAX_MESSAGE else None
             if frame is None:
                 self._drop(buf, end + 1)
                 self.stats.malformed += 1
             else:
-                del buf[:end + 1]
+                self._take(buf, end + 1)
                 out.append(frame)
         return out

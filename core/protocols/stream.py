@@ -1,20 +1,29 @@
-"""Conventions shared by every streaming decoder: feed bytes, get frames, count what was dropped."""
+"""Conventions shared by every streaming decoder: feed bytes, get frames, count what was dropped.
+
+Every decoder states two figures, which tests/test_stream_decoders.py checks for each one:
+- `MAX_PENDING`: the most bytes it ever holds back (its longest frame); older bytes cannot belong to a
+  frame still arriving, so `feed` drops them (counted as `overflow`).
+- `RESYNC`: after any garbage, every frame that starts this many bytes or more after the garbage's end
+  is decoded (the garbage may fake a frame start whose length swallows the bytes that follow).
+"""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from typing import ClassVar, Generic, TypeVar
 
 T = TypeVar("T")
 
 
 @dataclass
 class DecodeStats:
-    """What a decoder saw. Every byte fed ends up in exactly one frame, in `dropped_bytes`, or pending."""
+    """What a decoder saw. Every byte fed ends up in exactly one frame (`frame_bytes`), in
+    `dropped_bytes`, or pending."""
 
     bytes_in: int = 0
     frames: int = 0
+    frame_bytes: int = 0  # bytes of the frames decoded
     dropped_bytes: int = 0  # bytes skipped while hunting for a frame start (garbage, broken frames)
     bad_checksum: int = 0  # frames whose checksum/CRC failed
     malformed: int = 0  # frames with a valid envelope but contents that do not parse
@@ -26,6 +35,9 @@ class DecodeStats:
 
 class StreamDecoder(ABC, Generic[T]):
     """Incremental decoder. `feed` never raises on bad input: it resynchronises and counts."""
+
+    MAX_PENDING: ClassVar[int]  # bytes; see the module's docstring
+    RESYNC: ClassVar[int]  # bytes
 
     def __init__(self) -> None:
         self.stats = DecodeStats()
@@ -40,8 +52,21 @@ class StreamDecoder(ABC, Generic[T]):
         self.stats.bytes_in += len(data)
         self._buf += data
         out = self._decode(self._buf)
+        excess = len(self._buf) - self.MAX_PENDING
+        if excess > 0:  # no frame is this long: the oldest bytes are garbage
+            self._drop(self._buf, excess)
+            self.stats.count("overflow")
+            out += self._decode(self._buf)
         self.stats.frames += len(out)
         return out
+
+    def discard(self) -> int:
+        """Drop the pending bytes (a receiver's half frame that timed out); returns how many."""
+        n = len(self._buf)
+        if n:
+            self._drop(self._buf, n)
+            self.stats.count("timed_out")
+        return n
 
     @abstractmethod
     def _decode(self, buf: bytearray) -> list[T]:
@@ -50,3 +75,8 @@ class StreamDecoder(ABC, Generic[T]):
     def _drop(self, buf: bytearray, n: int) -> None:
         del buf[:n]
         self.stats.dropped_bytes += n
+
+    def _take(self, buf: bytearray, n: int) -> None:
+        """Consume a frame's `n` bytes."""
+        del buf[:n]
+        self.stats.frame_bytes += n

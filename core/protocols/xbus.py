@@ -17,7 +17,9 @@ from core.protocols.stream import StreamDecoder
 PREAMBLE = 0xFA
 BID_MASTER = 0xFF  # the only bus ID on a point-to-point serial line
 EXT_LEN = 0xFF  # LEN byte announcing a 16-bit big-endian length
-MAX_DATA = 8192 - 7  # the manual's 8192-byte maximum message, less the extended header and checksum
+MAX_FRAME = 8192  # the manual's maximum message
+MAX_DATA = MAX_FRAME - 7  # less the extended header and checksum
+_START = bytes((PREAMBLE, BID_MASTER))
 
 
 class Mid(IntEnum):
@@ -109,7 +111,15 @@ def encode_error(code: int, extra: bytes = b"") -> bytes:
 class XbusDecoder(StreamDecoder[Message]):
     """Frames from a byte stream. A bad checksum or an impossible length costs one byte (the false
     preamble) and the hunt resumes right after it, so a frame hidden behind garbage is still found.
-    Only BID 0xFF starts a frame: on a serial line the device never uses another bus ID."""
+    Only BID 0xFF starts a frame: on a serial line the device never uses another bus ID.
+
+    A length is trusted only once the checksum confirms it: while a frame is incomplete, a whole
+    checksum-valid frame after its preamble shows that the header was noise, so good frames are never
+    held back behind a false length. Holds at most MAX_PENDING = 8192 bytes (the longest frame);
+    RESYNC = 8192: a false header whose checksum happens to match swallows at most one longest frame."""
+
+    MAX_PENDING = MAX_FRAME
+    RESYNC = MAX_FRAME
 
     def _decode(self, buf: bytearray) -> list[Message]:
         out: list[Message] = []
@@ -120,33 +130,56 @@ class XbusDecoder(StreamDecoder[Message]):
                 return out
             if start:
                 self._drop(buf, start)
-            if len(buf) < 2:
+            size = _frame_size(buf, 0)
+            if size == 0:
                 return out
-            if buf[1] != BID_MASTER:
+            if size < 0:
+                self.stats.malformed += 1
                 self._drop(buf, 1)
                 continue
-            if len(buf) < 4:
-                return out
-            n = buf[3]
-            head = 4
-            if n == EXT_LEN:
-                if len(buf) < 6:
-                    return out
-                n = (buf[4] << 8) | buf[5]
-                head = 6
-                if n > MAX_DATA:
-                    self.stats.malformed += 1
+            if len(buf) < size:
+                if _whole_frame_after(buf):
+                    self.stats.count("false_header")
                     self._drop(buf, 1)
                     continue
-            end = head + n + 1
-            if len(buf) < end:
                 return out
-            if sum(memoryview(buf)[1:end]) & 0xFF:
+            if sum(memoryview(buf)[1:size]) & 0xFF:
                 self.stats.bad_checksum += 1
                 self._drop(buf, 1)
                 continue
-            out.append(Message(buf[2], bytes(buf[head:end - 1]), buf[1]))
-            del buf[:end]
+            head = 6 if buf[3] == EXT_LEN else 4
+            out.append(Message(buf[2], bytes(buf[head:size - 1]), buf[1]))
+            self._take(buf, size)
+
+
+def _frame_size(buf: bytearray, at: int) -> int:
+    """Bytes of the frame whose preamble is at `at`: 0 if its header is not all here yet, -1 if it
+    cannot be a frame (another bus ID, a length over the maximum)."""
+    have = len(buf) - at
+    if have < 2:
+        return 0
+    if buf[at + 1] != BID_MASTER:
+        return -1
+    if have < 4:
+        return 0
+    n = buf[at + 3]
+    if n != EXT_LEN:
+        return 5 + n
+    if have < 6:
+        return 0
+    n = (buf[at + 4] << 8) | buf[at + 5]
+    return 7 + n if n <= MAX_DATA else -1
+
+
+def _whole_frame_after(buf: bytearray) -> bool:
+    """Whether a complete, checksum-valid frame starts after the first byte of `buf`."""
+    at = buf.find(_START, 1)
+    while at > 0:
+        size = _frame_size(buf, at)
+        if 0 < size <= len(buf) - at and not sum(memoryview(buf)[at + 1:at + size]) & 0xFF:
+            return True
+        at = buf.find(_START, at + 1)
+    return False
 
 
 class XbusError(ValueError):
