@@ -13,9 +13,10 @@ from core.protocols.stream import DecodeStats, StreamDecoder
 
 T = TypeVar("T")
 
-# s of silence after which a half frame is dropped: longer than any gap between the bytes of one
-# request (a host writes a request at once; the harness may deliver it in pieces a step apart).
-HALF_FRAME_TIMEOUT = 0.1
+# s of silence after which a half frame is dropped (UNVERIFIED for the bought sensors: their manuals
+# give none): well over any gap between the bytes of one request on a loaded machine, since a host
+# writes a request at once and the harness may deliver it in pieces a step apart.
+HALF_FRAME_TIMEOUT = 0.25
 
 
 class TimedReceiver(Generic[T]):

@@ -70,7 +70,9 @@ class StarGazer:
         self.update_delay = update_delay
         self.missed_calc_stops = missed_calc_stops
         self._rng = np.random.default_rng(seed)
-        self._decoder = TimedReceiver(sg.StarGazerDecoder())
+        # Hosts write to a StarGazer a byte at a time, up to 1 s apart (the driver's byte_gap): its
+        # half frame waits longer than the others'.
+        self._decoder = TimedReceiver(sg.StarGazerDecoder(), timeout=2.0)
         self.params = dict(PARAMETERS)
         self._staged: dict[str, str] = {}
         self._truth = StarGazerTruth(0.0, 0.0, 0.0, 0.0)

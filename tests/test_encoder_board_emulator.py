@@ -15,6 +15,7 @@ from core.drivers.serialport import open_port
 from core.protocols import encoder_board as eb
 from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
 from firmware_emulators.mae2 import ACCURACY, TRANSITION_NOISE
+from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
 from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
 
@@ -206,7 +207,8 @@ def test_driver_unwraps_sequence_and_board_time() -> None:
 def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
     board = EncoderBoard(seed=3)
     sends = {0.0101: eb.encode_identify()[:4]}  # sync, version, type: the length never comes
-    sends.update({0.2001 + 0.01 * i: eb.encode_identify() for i in range(24)})
-    frames = run(board, 0.0, 0.5, sends=sends)
+    after = 0.0101 + HALF_FRAME_TIMEOUT + 0.01
+    sends.update({after + 0.01 * i: eb.encode_identify() for i in range(24)})
+    frames = run(board, 0.0, after + 0.3, sends=sends)
     assert [f.type for _, f in frames if f.type != eb.Type.SAMPLE] == [eb.Type.IDENTITY] * 24
     assert board.rx.stats.other == {"timed_out": 1} and board.rx.stats.dropped_bytes == 4

@@ -191,3 +191,12 @@ def test_truth_of_the_wrong_size_is_a_clear_error() -> None:
     emu.step(0.0, encode_mode(Mode(320, 240, 30)))
     with pytest.raises(ValueError, match="truth is 100x100; the mode is 320x240"):
         emu.step(0.1)
+
+
+def test_a_half_mode_message_times_out_on_the_cameras_clock() -> None:
+    emu = KinectEmulator()
+    wire = encode_mode(Mode(320, 240, 30))
+    emu.step(0.0, wire[:10])
+    emu.step(1.0, wire[10:] + wire)  # the rest a second late, then a whole message
+    assert emu.mode == Mode(320, 240, 30) and emu.rx_stats.other == {"timed_out": 1}
+    assert emu.rx_stats.dropped_bytes == 16  # the half message, and the late rest

@@ -19,6 +19,7 @@ from core.protocols.xbus import ErrorCode, Mid
 from core.protocols.xbus_mtdata2 import DataId, Fmt
 from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import BOOT_TIME, WAKEUP_WINDOW, MtiEmulator
+from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
 from hil.pty import PtyPort
 
 DT = 0.001
@@ -296,8 +297,9 @@ def test_driver_unwraps_the_packet_counter_and_sample_time() -> None:
 def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
     emu = configured("mti-300")
     sends = {0.3: bytes.fromhex("FAFF30")}  # a header whose length byte never comes
-    sends.update({0.5 + 0.01 * i: xbus.encode(Mid.GOTO_CONFIG) for i in range(51)})
-    got = run(emu, 0.2, 1.1, sends)
+    after = 0.3 + HALF_FRAME_TIMEOUT + 0.01
+    sends.update({after + 0.01 * i: xbus.encode(Mid.GOTO_CONFIG) for i in range(51)})
+    got = run(emu, 0.2, after + 0.6, sends)
     assert [m.mid for _, m in got] == [Mid.GOTO_CONFIG_ACK] * 51
     assert emu.rx.stats.other == {"timed_out": 1} and emu.rx.stats.dropped_bytes == 3
 
@@ -305,5 +307,6 @@ def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
 def test_a_frame_in_pieces_within_the_timeout_is_one_request() -> None:
     emu = configured("mti-300")
     frame = xbus.encode(Mid.GOTO_CONFIG)
-    got = run(emu, 0.2, 0.5, {0.3: frame[:2], 0.35: frame[2:4], 0.4: frame[4:]})
+    gap = HALF_FRAME_TIMEOUT * 0.9
+    got = run(emu, 0.2, 0.3 + 3 * gap, {0.3: frame[:2], 0.3 + gap: frame[2:4], 0.3 + 2 * gap: frame[4:]})
     assert [m.mid for _, m in got] == [Mid.GOTO_CONFIG_ACK] and emu.rx.stats.dropped_bytes == 0

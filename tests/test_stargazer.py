@@ -233,3 +233,11 @@ def test_a_driver_fed_an_absurd_angle_keeps_going() -> None:
         finally:
             link.close()
     assert [f.landmark for f in fixes] == [594] and drv.decoder.stats.malformed == 1
+
+
+def test_a_half_message_times_out_on_the_devices_clock() -> None:
+    dev = StarGazer(list(MAP.landmarks.values()))
+    assert dev.step(0.0, b"~@MarkTy") == [] and dev.step(3.0, b"pe`") == []  # 3 s on: not one message
+    assert dev.command_stats.other == {"timed_out": 1}
+    assert dev.step(3.5, b"~@MarkTy") == [] and [e.data for e in dev.step(4.5, b"pe`")] == [
+        b"~!MarkType`", b"~$MarkType|HLD1L`"]  # 1 s apart: a host pacing its bytes (byte_gap)

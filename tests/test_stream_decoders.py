@@ -5,8 +5,6 @@ RESYNC bytes or more after it."""
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
 from collections.abc import Callable
 from typing import Any
 
@@ -14,24 +12,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import core.protocols
-import firmware_emulators
 from core.protocols import encoder_board, scip2, stargazer, xbus
 from core.protocols.stream import StreamDecoder
 from firmware_emulators import kinect_wire
-
-
-def every_decoder() -> list[type[StreamDecoder[Any]]]:
-    for package in (core.protocols, firmware_emulators):
-        for mod in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-            importlib.import_module(mod.name)
-    found, todo = [], list(StreamDecoder.__subclasses__())
-    while todo:
-        cls = todo.pop()
-        found.append(cls)
-        todo += cls.__subclasses__()
-    return sorted(found, key=lambda c: c.__qualname__)
-
+from hil.stream_decoders import every_stream_decoder
 
 text = st.text(st.characters(min_codepoint=0x21, max_codepoint=0x7E, exclude_characters="~`|"),
                min_size=1, max_size=8)
@@ -64,7 +48,7 @@ SAMPLES: dict[type[StreamDecoder[Any]], Sample] = {
     kinect_wire.ModeDecoder: (st.builds(kinect_wire.Mode, st.integers(1, 640), st.integers(1, 480),
                                         st.integers(1, 60)).map(kinect_wire.encode_mode), lambda m: m),
 }
-DECODERS = every_decoder()
+DECODERS = every_stream_decoder()
 
 
 def test_every_decoder_has_a_sample_and_states_its_bounds() -> None:

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from core.protocols import scip2
 from core.protocols.scip2 import Reply, Scan
+from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
 from firmware_emulators.utm30lx import NO_OBJECT, TOO_NEAR, UTM_30LX, Utm30lx
 from hil.scene2d import paper_arena
 
@@ -163,6 +164,7 @@ def test_unicode_digits_in_a_command_are_refused_by_status() -> None:
 
 def test_a_half_command_times_out_on_the_sensors_clock() -> None:
     dev = Utm30lx()
-    out = run(dev, {0.0: b"MD00001080", 0.05: b"010", 0.5: b"BM\n"}, 0.6)  # the rest comes too late
+    late = 0.05 + HALF_FRAME_TIMEOUT + 0.01  # the rest comes too late
+    out = run(dev, {0.0: b"MD00001080", 0.05: b"010", late: b"BM\n"}, late + 0.01)
     assert [(f.echo, f.status) for _, f in out] == [("BM", "00")]
     assert dev.command_stats.other == {"timed_out": 1} and dev.command_stats.dropped_bytes == 13

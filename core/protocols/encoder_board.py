@@ -101,16 +101,20 @@ class FrameDecoder(StreamDecoder[Frame]):
             if start:
                 self._drop(buf, start)
             if len(buf) < HEADER or len(buf) < OVERHEAD + buf[4]:
-                if self._false_header(buf):
+                if buf.find(SYNC, 1) > 0 and self._false_header(buf):  # the find: no call if no candidate
                     continue
                 return out
-            size = _whole(buf, 0)
-            if not size:
+            end = OVERHEAD + buf[4]  # _whole's check, inline: this is the hot loop
+            view = memoryview(buf)
+            if crc16(view[2:end - 2]) != buf[end - 2] | (buf[end - 1] << 8):
+                view.release()
                 self.stats.bad_checksum += 1
                 self._drop(buf, 1)
                 continue
-            out.append(Frame(buf[2], buf[3], bytes(buf[HEADER:size - 2])))
-            self._take(buf, size)
+            view.release()
+            out.append(Frame(buf[2], buf[3], bytes(buf[HEADER:end - 2])))
+            del buf[:end]  # _take, inline
+            self.stats.frame_bytes += end
 
     def _false_header(self, buf: bytearray) -> bool:
         """Drop the sync of an incomplete frame if a whole valid frame follows it."""

@@ -130,26 +130,38 @@ class XbusDecoder(StreamDecoder[Message]):
                 return out
             if start:
                 self._drop(buf, start)
-            size = _frame_size(buf, 0)
-            if size == 0:
+            if len(buf) < 2:
                 return out
-            if size < 0:
-                self.stats.malformed += 1
+            if buf[1] != BID_MASTER:
                 self._drop(buf, 1)
                 continue
-            if len(buf) < size:
-                if _whole_frame_after(buf):
+            if len(buf) < 4:
+                return out
+            n = buf[3]
+            head = 4
+            if n == EXT_LEN:  # the header parse is _frame_size's, inline: this is the hot loop
+                if len(buf) < 6:
+                    return out
+                n = (buf[4] << 8) | buf[5]
+                head = 6
+                if n > MAX_DATA:
+                    self.stats.malformed += 1
+                    self._drop(buf, 1)
+                    continue
+            end = head + n + 1
+            if len(buf) < end:
+                if buf.find(_START, 1) > 0 and _whole_frame_after(buf):  # the find: no call if no candidate
                     self.stats.count("false_header")
                     self._drop(buf, 1)
                     continue
                 return out
-            if sum(memoryview(buf)[1:size]) & 0xFF:
+            if sum(memoryview(buf)[1:end]) & 0xFF:
                 self.stats.bad_checksum += 1
                 self._drop(buf, 1)
                 continue
-            head = 6 if buf[3] == EXT_LEN else 4
-            out.append(Message(buf[2], bytes(buf[head:size - 1]), buf[1]))
-            self._take(buf, size)
+            out.append(Message(buf[2], bytes(buf[head:end - 1]), buf[1]))
+            del buf[:end]  # _take, inline
+            self.stats.frame_bytes += end
 
 
 def _frame_size(buf: bytearray, at: int) -> int:
