@@ -204,6 +204,18 @@ def test_driver_unwraps_sequence_and_board_time() -> None:
     assert all(p == 2048 for s in samples for p in s.position)
 
 
+def test_a_board_that_restarts_keeps_the_time_line_going() -> None:
+    """After a restart the sequence and the clock begin again at 0: not a wrap ahead."""
+    def frame(seq: int, us: int) -> bytes:
+        return eb.encode_sample(eb.Sample(seq, us, 0, 0, 0xFF, (2049,) * 8, (2049,) * 8, (10,) * 8))
+    drv = driver()
+    restart = b"".join(frame(i, 4000 * i) for i in range(3))  # the first refused until the next agrees
+    samples = drv.feed(b"".join(frame(500 + i, 2_000_000 + 4000 * i) for i in range(3)) + restart)
+    assert [s.seq for s in samples] == [500, 501, 502, 504, 505]
+    assert np.allclose([s.t for s in samples], [2.0, 2.004, 2.008, 2.016, 2.020])
+    assert (drv.stats.jumps, drv.stats.gaps, drv.stats.missed) == (1, 0, 0)
+
+
 def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
     board = EncoderBoard(seed=3)
     sends = {0.0101: eb.encode_identify()[:4]}  # sync, version, type: the length never comes

@@ -294,6 +294,20 @@ def test_driver_unwraps_the_packet_counter_and_sample_time() -> None:
     assert np.allclose(np.diff([s.t for s in samples]), 0.01) and samples[-1].t > 2 ** 32 / 10_000
 
 
+def test_a_device_that_restarts_keeps_the_time_line_going() -> None:
+    """After a restart the counter and SampleTimeFine begin again near 0: not a wrap ahead."""
+    def packet(pc: int, stf: int) -> bytes:
+        return xbus.encode(Mid.MTDATA2, mtdata2.encode_mtdata2([(DataId.PACKET_COUNTER, pc),
+                                                                (DataId.SAMPLE_TIME_FINE, stf)]))
+    stream = b"".join(packet(30000 + i, 3_000_000 + 100 * i) for i in range(3))
+    stream += b"".join(packet(i, 100 * i) for i in range(3))  # the first is refused until the next agrees
+    drv = MtiDriver(serial.serial_for_url("loop://"))
+    samples = drv.feed(stream)
+    assert [s.counter for s in samples] == [30000, 30001, 30002, 30004, 30005]
+    assert np.allclose([s.t for s in samples], [300.0, 300.01, 300.02, 300.04, 300.05])
+    assert (drv.stats.jumps, drv.stats.gaps, drv.stats.missed) == (1, 0, 0)
+
+
 def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
     emu = configured("mti-300")
     sends = {0.3: bytes.fromhex("FAFF30")}  # a header whose length byte never comes

@@ -14,9 +14,11 @@ from dataclasses import dataclass, field
 
 from core.description import DhJoint, wrap_pi
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
+from core.drivers.unwrap import Unwrap
 from core.protocols import encoder_board as eb
 
 RESOLUTION = 4096
+JUMP_S = 60.0  # a longer step of the board's sequence or clock is a restart, not lost frames (CRC-checked)
 COUNT = 2.0 * math.pi / RESOLUTION  # rad
 
 
@@ -56,6 +58,7 @@ class BoardStats:
     samples: int = 0
     gaps: int = 0
     missed: int = 0
+    jumps: int = 0  # samples dropped because their sequence number or time jumped (see JUMP_S)
     invalid: list[int] = field(default_factory=lambda: [0] * eb.CHANNELS)  # per channel
     stale: list[int] = field(default_factory=lambda: [0] * eb.CHANNELS)
     malformed: int = 0
@@ -82,10 +85,8 @@ class EncoderBoardDriver:
         self.decoder = eb.FrameDecoder()
         self.stats = BoardStats()
         self.identity: eb.Identity | None = None
-        self._seq: int | None = None
-        self._seq_total = 0
-        self._time: int | None = None
-        self._time_total = 0
+        self._seq = Unwrap(16, round(JUMP_S * max(eb.RATE_RANGE)))
+        self._time = Unwrap(32, round(JUMP_S * 1e6))  # us
         self._presses: int | None = None
 
     @classmethod
@@ -121,7 +122,9 @@ class EncoderBoardDriver:
         if reply.command != eb.Type.SET_RATE or reply.status != eb.Status.OK:
             raise BoardError(f"SET_RATE {self.rate_hz} Hz refused with status {reply.status}")
         self.identity = ident
-        self._seq = self._time = self._presses = None
+        self._seq.forget()
+        self._time.forget()
+        self._presses = None
         return ident
 
     def read(self) -> list[EncoderSample]:
@@ -138,9 +141,12 @@ class EncoderBoardDriver:
                 self.stats.unknown_version += 1
             elif frame.type == eb.Type.SAMPLE:
                 try:
-                    out.append(self._convert(eb.decode_sample(frame.payload)))
+                    sample = self._convert(eb.decode_sample(frame.payload))
                 except eb.ProtocolError:
                     self.stats.malformed += 1
+                    continue
+                if sample is not None:
+                    out.append(sample)
             elif frame.type == eb.Type.REPLY and frame.payload[1:2] != b"\0":
                 self.stats.rejected += 1
             else:
@@ -148,21 +154,22 @@ class EncoderBoardDriver:
         self.stats.samples += len(out)
         return out
 
-    def _unwrap(self, s: eb.Sample) -> tuple[int, float]:
-        if self._seq is None or self._time is None:
-            self._seq_total, self._time_total = s.seq, s.timestamp_us
-        else:
-            step = (s.seq - self._seq) & 0xFFFF
-            if step != 1:
-                self.stats.gaps += 1
-                self.stats.missed += (step - 1) & 0xFFFF
-            self._seq_total += step
-            self._time_total += (s.timestamp_us - self._time) & 0xFFFFFFFF
-        self._seq, self._time = s.seq, s.timestamp_us
-        return self._seq_total, self._time_total * 1e-6
+    def _unwrap(self, s: eb.Sample) -> tuple[int, float] | None:
+        seq = self._seq(s.seq)
+        board_us = self._time(s.timestamp_us, resume=round(1e6 / self.rate_hz))
+        if seq is None or board_us is None:  # a board that restarted: both jump
+            self.stats.jumps += 1
+            return None
+        if seq[1] > 1:
+            self.stats.gaps += 1
+            self.stats.missed += seq[1] - 1
+        return seq[0], board_us[0] * 1e-6
 
-    def _convert(self, s: eb.Sample) -> EncoderSample:
-        seq, t = self._unwrap(s)
+    def _convert(self, s: eb.Sample) -> EncoderSample | None:
+        unwrapped = self._unwrap(s)
+        if unwrapped is None:
+            return None
+        seq, t = unwrapped
         valid, limit, nan = s.valid, self.stale_ticks, math.nan
         position: list[int | None] = [None] * eb.CHANNELS
         theta = [nan] * eb.CHANNELS

@@ -20,6 +20,7 @@ from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
+from core.drivers.unwrap import Unwrap
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
@@ -95,9 +96,7 @@ class HokuyoLaser:
         self.params: dict[str, int] = {}
         self.measure: Measure | None = None
         self._queue: list[Reply | Scan] = []
-        self._last_ms: int | None = None
-        self._offset_ms = 0  # added to the 24-bit stamp: the wraps so far, and any re-anchoring
-        self._jump_ms: int | None = None  # a stamp that jumped, until the next scan confirms or refutes it
+        self._clock = Unwrap(24, TIME_JUMP_MS)  # the sensor's ms timer
         self._angles: tuple[Measure, NDArray[np.float64]] | None = None  # the last measure's, computed once
 
     @classmethod
@@ -153,7 +152,7 @@ class HokuyoLaser:
         end = min(p["AMAX"], p["AFRT"] + math.floor(self.fov[1] / per_step + 1e-9))
         self.request(Command("BM"), ok=("00", "02"))  # 02: the laser was already on
         self.measure = Measure("MD", start, end, self.cluster, 0, 0)
-        self._last_ms = self._jump_ms = None  # a new stream: no gap to the last one
+        self._clock.forget()  # a new stream: no gap to the last one
         self.request(self.measure.command_line())
         return self.measure
 
@@ -182,27 +181,16 @@ class HokuyoLaser:
         return 60000.0 / self.params["SCAN"]
 
     def _scan(self, f: Scan) -> LaserScan | None:
-        stamp, period = f.timestamp_ms, self.period_ms * (f.measure.skip + 1)
-        if self._last_ms is not None:
-            gap = (stamp - self._last_ms) % scip2.TIMESTAMP_MODULUS
-            if gap > TIME_JUMP_MS:
-                jump = self._jump_ms
-                if jump is None or (stamp - jump) % scip2.TIMESTAMP_MODULUS > TIME_JUMP_MS:
-                    self._jump_ms = stamp  # one stamp is not enough to tell a bad one from a reset
-                    self.stats.time_jumps += 1
-                    return None
-                # Two agree: the timer did jump. The time line goes on as if the first came one scan
-                # period after the last good one, so it stays monotonic.
-                self._offset_ms += round(self._last_ms + period) - jump
-                self._last_ms = jump
-                gap = (stamp - jump) % scip2.TIMESTAMP_MODULUS
-            if stamp < self._last_ms:
-                self._offset_ms += scip2.TIMESTAMP_MODULUS
-            self.stats.missed_scans += max(0, round(gap / period) - 1)
-        self._last_ms, self._jump_ms = stamp, None
+        period = self.period_ms * (f.measure.skip + 1)
+        clock = self._clock(f.timestamp_ms, resume=round(period))
+        if clock is None:
+            self.stats.time_jumps += 1
+            return None
+        ms, gap = clock
+        self.stats.missed_scans += max(0, round(gap / period) - 1)
         self.stats.scans += 1
-        return LaserScan(t=(self._offset_ms + stamp) / 1000.0, angles=self.angles(f.measure),
-                         ranges=self.ranges(f.values), timestamp_ms=stamp)
+        return LaserScan(t=ms / 1000.0, angles=self.angles(f.measure), ranges=self.ranges(f.values),
+                         timestamp_ms=f.timestamp_ms)
 
     def angles(self, m: Measure) -> NDArray[np.float64]:
         """The centre angle of each value (a cluster's middle step). Shared by the scans of one MD: do not

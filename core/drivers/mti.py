@@ -13,6 +13,7 @@ import struct
 from dataclasses import dataclass, field
 
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
+from core.drivers.unwrap import Unwrap
 from core.protocols import xbus
 from core.protocols import xbus_mtdata as mtdata
 from core.protocols import xbus_mtdata2 as mtdata2
@@ -28,6 +29,14 @@ OUTPUTS = (DataId.PACKET_COUNTER, DataId.SAMPLE_TIME_FINE, DataId.QUATERNION, Da
 RIDE_ALONG = (DataId.PACKET_COUNTER, DataId.SAMPLE_TIME_FINE, DataId.STATUS_WORD)
 LEGACY_MODE = OutputMode.CALIBRATED | OutputMode.ORIENTATION | OutputMode.STATUS
 LEGACY_SETTINGS = OutputSettings.SAMPLE_COUNTER  # quaternion, float32, ENU, acc+gyr+mag
+TICK_HZ = 10_000  # SampleTimeFine
+JUMP_S = 60.0  # a longer step of SampleTimeFine is a restart, not lost samples (frames are checksummed)
+
+
+def _counters() -> tuple[Unwrap, Unwrap]:
+    """The packet (or sample) counter and SampleTimeFine. The counter's bound is half its range: at
+    2 kHz, JUMP_S would be more than a wrap."""
+    return Unwrap(16, 1 << 15), Unwrap(32, round(JUMP_S * TICK_HZ))
 
 
 class MtiError(RuntimeError):
@@ -68,30 +77,12 @@ class MtiStats:
     samples: int = 0
     gaps: int = 0  # counter jumps
     missed: int = 0  # samples lost in those jumps
+    jumps: int = 0  # samples dropped because their counter or time jumped (see JUMP_S)
     errors: dict[int, int] = field(default_factory=dict)  # Error messages by code
     unexpected: int = 0  # well-formed messages that are not data
     malformed: int = 0  # data messages whose contents do not parse
     port_errors: int = 0
     stale_bytes: int = 0  # input discarded before configuring (what piled up while nobody read)
-
-
-class _Unwrap:
-    """Unwraps a counter of `bits` bits into a monotonic integer."""
-
-    def __init__(self, bits: int) -> None:
-        self.mod = 1 << bits
-        self.last: int | None = None
-        self.total = 0
-
-    def __call__(self, raw: int) -> tuple[int, int]:
-        """(unwrapped value, step since the previous one; 0 for the first)."""
-        if self.last is None:
-            self.last = self.total = raw
-            return raw, 0
-        step = (raw - self.last) % self.mod
-        self.last = raw
-        self.total += step
-        return self.total, step
 
 
 class MtiDriver:
@@ -106,8 +97,7 @@ class MtiDriver:
         self._layout: mtdata.LegacyLayout | None = None
         self._period = 0.0  # s per sample counter step (legacy)
         self._step = 1  # expected counter step
-        self._counter = _Unwrap(16)
-        self._time = _Unwrap(32)
+        self._counter, self._time = _counters()
 
     @classmethod
     def open(cls, url: str, baudrate: int = 115200, **kw: float) -> MtiDriver:
@@ -167,7 +157,7 @@ class MtiDriver:
             raise MtiError(f"SetOutputConfiguration: device answered Error {reply:#04x}")
         self._transact(Mid.GOTO_MEASUREMENT)
         self.info = info
-        self._counter, self._time = _Unwrap(16), _Unwrap(32)
+        self._counter, self._time = _counters()
         return info
 
     def _configure_legacy(self, device_id: int, product: str, fw: tuple[int, ...]) -> DeviceInfo:
@@ -220,7 +210,11 @@ class MtiDriver:
             s = mtdata.decode_mtdata(self._layout, msg.data)
             if s.sample_counter is None:
                 raise xbus.XbusError("legacy MTData without a sample counter")
-            counter, step = self._counter(s.sample_counter)
+            unwrapped = self._counter(s.sample_counter, resume=self._step)
+            if unwrapped is None:
+                self.stats.jumps += 1
+                return None
+            counter, step = unwrapped
             self._gap(step)
             q = s.orientation if s.orientation is not None and len(s.orientation) == 4 else None
             return ImuSample(counter * self._period, counter, s.acc, s.gyr, s.mag, q, s.status)
@@ -230,7 +224,7 @@ class MtiDriver:
             self.stats.unexpected += 1
         return None
 
-    def _mtdata2(self, data: bytes) -> ImuSample:
+    def _mtdata2(self, data: bytes) -> ImuSample | None:
         items = mtdata2.by_base(mtdata2.decode_mtdata2(data))
 
         def reals(data_id: int, n: int) -> tuple[float, ...] | None:
@@ -242,11 +236,16 @@ class MtiDriver:
         pc, stf = items.get(DataId.PACKET_COUNTER), items.get(DataId.SAMPLE_TIME_FINE)
         if not isinstance(pc, int) or not isinstance(stf, int):
             raise xbus.XbusError("MTData2 without PacketCounter and SampleTimeFine")
-        counter, step = self._counter(pc)
+        unwrapped = self._counter(pc, resume=self._step)
+        fine = self._time(stf, resume=round(TICK_HZ / self.rate_hz))
+        if unwrapped is None or fine is None:  # a device that restarted: both jump
+            self.stats.jumps += 1
+            return None
+        counter, step = unwrapped
         self._gap(step)
-        ticks, _ = self._time(stf)
+        ticks = fine[0]
         status = items.get(DataId.STATUS_WORD)
-        return ImuSample(ticks / 10_000.0, counter, reals(DataId.ACCELERATION, 3),
+        return ImuSample(ticks / TICK_HZ, counter, reals(DataId.ACCELERATION, 3),
                          reals(DataId.RATE_OF_TURN, 3), reals(DataId.MAGNETIC_FIELD, 3),
                          reals(DataId.QUATERNION, 4),
                          status if isinstance(status, int) else None)
