@@ -160,6 +160,14 @@ def test_checksum_valid_nonsense_is_dropped_and_counted_not_raised() -> None:
     assert d.feed(scip2.encode_reply(b"QT", "00")) == [Reply("QT", "00")]
 
 
+@given(st.integers(0, 10**12))
+def test_decimal_reads_ascii_digits_and_nothing_else(n: int) -> None:
+    assert scip2.decimal(str(n)) == n
+    for bad in (f"+{n}", f" {n}", f"{n} ", f"{n}_0", "", "\u0661\u0662", "\xb9", "1.0"):
+        with pytest.raises(ValueError, match="is not a decimal number"):
+            scip2.decimal(bad)
+
+
 def test_unicode_digits_are_not_parameters() -> None:
     # str.isdigit() takes '¹' (0xB9 in latin-1), which int() refuses.
     with pytest.raises(ScipStatus, match="status 01"):

@@ -29,6 +29,7 @@ NO_OBJECT = 1  # the UTM-30LX's error value for "no object in range"; reported a
 # Two scans more than this apart on the sensor's timer are not a gap in the stream but a jump of the
 # timer (one bad stamp, or a reset): 40 scans in a row would have to be lost for a real gap this long.
 TIME_JUMP_MS = 1000
+PP_KEYS = ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")  # the PP parameters the driver uses
 
 
 class LaserError(RuntimeError):
@@ -141,9 +142,9 @@ class HokuyoLaser:
         self.request(Command("SCIP2.0"), ok=("00", "0E"))  # 0E: already speaking SCIP 2.0
         pp = self.request(Command("PP")).info()
         try:
-            self.params = {k: int(pp[k]) for k in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")}
+            self.params = {k: scip2.decimal(pp[k]) for k in PP_KEYS}
         except (KeyError, ValueError) as exc:
-            raise LaserError(f"PP reply lacks a parameter: {exc}: {pp}") from None
+            raise LaserError(f"PP reply lacks a parameter or garbles one: {exc}: {pp}") from None
         p = self.params
         if p["ARES"] <= 0 or p["SCAN"] <= 0 or not p["AMIN"] <= p["AFRT"] <= p["AMAX"]:
             raise LaserError(f"PP parameters make no sense: {pp}")

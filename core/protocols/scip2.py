@@ -48,6 +48,14 @@ def encode_int(value: int, nchars: int) -> bytes:
     return bytes(((value >> (6 * (nchars - 1 - i))) & 0x3F) + 0x30 for i in range(nchars))
 
 
+def decimal(text: str) -> int:
+    """A decimal number as SCIP writes one: ASCII digits only. int() would also take signs, spaces,
+    underscores and every script's digits, and str.isdigit() takes '¹', which int() then refuses."""
+    if not (text.isascii() and text.isdigit()):
+        raise ValueError(f"{text!r} is not a decimal number")
+    return int(text)
+
+
 def decode_int(chars: bytes) -> int:
     value = 0
     for c in chars:
@@ -180,10 +188,10 @@ def parse_measure(cmd: Command, amin: int, amax: int) -> Measure:
     for name, (offset, width, status) in _MEASURE_FIELDS.items():
         if name in ("skip", "scans") and not streaming:
             continue
-        text = cmd.params[offset:offset + width]
-        if not (text.isascii() and text.isdigit()):  # int() refuses the other Unicode digits, e.g. '¹'
-            raise ScipStatus(status)
-        fields[name] = int(text)
+        try:
+            fields[name] = decimal(cmd.params[offset:offset + width])
+        except ValueError:
+            raise ScipStatus(status) from None
     if not amin <= fields["start"] <= amax:
         raise ScipStatus("01")
     if fields["end"] > amax:
