@@ -125,3 +125,10 @@ def test_resynchronises_within_its_stated_distance(cls: type[StreamDecoder[Any]]
     clean = len(garbage) + cls.RESYNC
     must = [key(cls().feed(f)[0]) for f, at in zip(good, starts, strict=True) if at >= clean]
     assert must and [key(f) for f in out[len(out) - len(must):]] == must
+
+
+def test_a_decoder_that_does_not_state_its_bounds_is_refused_where_it_is_defined() -> None:
+    with pytest.raises(TypeError, match="Unbounded must state MAX_PENDING and RESYNC"):
+        class Unbounded(StreamDecoder[bytes]):
+            def _decode(self, buf: bytearray) -> list[bytes]:
+                return []

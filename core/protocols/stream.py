@@ -39,6 +39,12 @@ class StreamDecoder(ABC, Generic[T]):
     MAX_PENDING: ClassVar[int]  # bytes; see the module's docstring
     RESYNC: ClassVar[int]  # bytes
 
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        missing = [name for name in ("MAX_PENDING", "RESYNC") if not hasattr(cls, name)]
+        if missing:  # at import, not at the first feed
+            raise TypeError(f"{cls.__name__} must state {' and '.join(missing)}")
+
     def __init__(self) -> None:
         self.stats = DecodeStats()
         self._buf = bytearray()
