@@ -15,6 +15,7 @@ from core.drivers.serialport import open_port
 from core.protocols import encoder_board as eb
 from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
 from firmware_emulators.mae2 import ACCURACY, TRANSITION_NOISE
+from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
 from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
 
@@ -201,3 +202,25 @@ def test_driver_unwraps_sequence_and_board_time() -> None:
     assert [s.seq for s in samples] == [65534, 65535, 65536, 65537]
     assert np.allclose(np.diff([s.t for s in samples]), 0.004)
     assert all(p == 2048 for s in samples for p in s.position)
+
+
+def test_a_board_that_restarts_keeps_the_time_line_going() -> None:
+    """After a restart the sequence and the clock begin again at 0: not a wrap ahead."""
+    def frame(seq: int, us: int) -> bytes:
+        return eb.encode_sample(eb.Sample(seq, us, 0, 0, 0xFF, (2049,) * 8, (2049,) * 8, (10,) * 8))
+    drv = driver()
+    restart = b"".join(frame(i, 4000 * i) for i in range(3))  # the first refused until the next agrees
+    samples = drv.feed(b"".join(frame(500 + i, 2_000_000 + 4000 * i) for i in range(3)) + restart)
+    assert [s.seq for s in samples] == [500, 501, 502, 504, 505]
+    assert np.allclose([s.t for s in samples], [2.0, 2.004, 2.008, 2.016, 2.020])
+    assert (drv.stats.jumps, drv.stats.gaps, drv.stats.missed) == (1, 0, 0)
+
+
+def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
+    board = EncoderBoard(seed=3)
+    sends = {0.0101: eb.encode_identify()[:4]}  # sync, version, type: the length never comes
+    after = 0.0101 + HALF_FRAME_TIMEOUT + 0.01
+    sends.update({after + 0.01 * i: eb.encode_identify() for i in range(24)})
+    frames = run(board, 0.0, after + 0.3, sends=sends)
+    assert [f.type for _, f in frames if f.type != eb.Type.SAMPLE] == [eb.Type.IDENTITY] * 24
+    assert board.rx.stats.other == {"timed_out": 1} and board.rx.stats.dropped_bytes == 4

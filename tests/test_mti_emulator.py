@@ -19,6 +19,7 @@ from core.protocols.xbus import ErrorCode, Mid
 from core.protocols.xbus_mtdata2 import DataId, Fmt
 from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import BOOT_TIME, WAKEUP_WINDOW, MtiEmulator
+from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
 from hil.pty import PtyPort
 
 DT = 0.001
@@ -291,3 +292,35 @@ def test_driver_unwraps_the_packet_counter_and_sample_time() -> None:
     samples = MtiDriver(serial.serial_for_url("loop://")).feed(stream)
     assert [s.counter for s in samples] == [65534, 65535, 65536, 65537]
     assert np.allclose(np.diff([s.t for s in samples]), 0.01) and samples[-1].t > 2 ** 32 / 10_000
+
+
+def test_a_device_that_restarts_keeps_the_time_line_going() -> None:
+    """After a restart the counter and SampleTimeFine begin again near 0: not a wrap ahead."""
+    def packet(pc: int, stf: int) -> bytes:
+        return xbus.encode(Mid.MTDATA2, mtdata2.encode_mtdata2([(DataId.PACKET_COUNTER, pc),
+                                                                (DataId.SAMPLE_TIME_FINE, stf)]))
+    stream = b"".join(packet(30000 + i, 3_000_000 + 100 * i) for i in range(3))
+    stream += b"".join(packet(i, 100 * i) for i in range(3))  # the first is refused until the next agrees
+    drv = MtiDriver(serial.serial_for_url("loop://"))
+    samples = drv.feed(stream)
+    assert [s.counter for s in samples] == [30000, 30001, 30002, 30004, 30005]
+    assert np.allclose([s.t for s in samples], [300.0, 300.01, 300.02, 300.04, 300.05])
+    assert (drv.stats.jumps, drv.stats.gaps, drv.stats.missed) == (1, 0, 0)
+
+
+def test_a_half_frame_times_out_and_the_next_requests_are_answered() -> None:
+    emu = configured("mti-300")
+    sends = {0.3: bytes.fromhex("FAFF30")}  # a header whose length byte never comes
+    after = 0.3 + HALF_FRAME_TIMEOUT + 0.01
+    sends.update({after + 0.01 * i: xbus.encode(Mid.GOTO_CONFIG) for i in range(51)})
+    got = run(emu, 0.2, after + 0.6, sends)
+    assert [m.mid for _, m in got] == [Mid.GOTO_CONFIG_ACK] * 51
+    assert emu.rx.stats.other == {"timed_out": 1} and emu.rx.stats.dropped_bytes == 3
+
+
+def test_a_frame_in_pieces_within_the_timeout_is_one_request() -> None:
+    emu = configured("mti-300")
+    frame = xbus.encode(Mid.GOTO_CONFIG)
+    gap = HALF_FRAME_TIMEOUT * 0.9
+    got = run(emu, 0.2, 0.3 + 3 * gap, {0.3: frame[:2], 0.3 + gap: frame[2:4], 0.3 + 2 * gap: frame[4:]})
+    assert [m.mid for _, m in got] == [Mid.GOTO_CONFIG_ACK] and emu.rx.stats.dropped_bytes == 0

@@ -20,11 +20,16 @@ from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
+from core.drivers.unwrap import Unwrap
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
 DEFAULT_PATH = Path(str(resources.files("core") / "data" / "laser.toml"))
 NO_OBJECT = 1  # the UTM-30LX's error value for "no object in range"; reported as inf
+# Two scans more than this apart on the sensor's timer are not a gap in the stream but a jump of the
+# timer (one bad stamp, or a reset): 40 scans in a row would have to be lost for a real gap this long.
+TIME_JUMP_MS = 1000
+PP_KEYS = ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")  # the PP parameters the driver uses
 
 
 class LaserError(RuntimeError):
@@ -70,6 +75,7 @@ class LaserConfig:
 class LaserStats:
     scans: int = 0
     missed_scans: int = 0  # gaps in the sensor's timestamps
+    time_jumps: int = 0  # scans dropped because their timer stamp jumped (see TIME_JUMP_MS)
     unexpected: int = 0  # replies nobody asked for, or with a status other than 99
     empty_reads: int = 0  # port reads that timed out with nothing (a silent sensor)
     stale_bytes: int = 0  # input discarded before start (what piled up while nobody read)
@@ -91,8 +97,7 @@ class HokuyoLaser:
         self.params: dict[str, int] = {}
         self.measure: Measure | None = None
         self._queue: list[Reply | Scan] = []
-        self._last_ms: int | None = None
-        self._wraps = 0
+        self._clock = Unwrap(24, TIME_JUMP_MS)  # the sensor's ms timer
         self._angles: tuple[Measure, NDArray[np.float64]] | None = None  # the last measure's, computed once
 
     @classmethod
@@ -137,9 +142,9 @@ class HokuyoLaser:
         self.request(Command("SCIP2.0"), ok=("00", "0E"))  # 0E: already speaking SCIP 2.0
         pp = self.request(Command("PP")).info()
         try:
-            self.params = {k: int(pp[k]) for k in ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")}
+            self.params = {k: scip2.decimal(pp[k]) for k in PP_KEYS}
         except (KeyError, ValueError) as exc:
-            raise LaserError(f"PP reply lacks a parameter: {exc}: {pp}") from None
+            raise LaserError(f"PP reply lacks a parameter or garbles one: {exc}: {pp}") from None
         p = self.params
         if p["ARES"] <= 0 or p["SCAN"] <= 0 or not p["AMIN"] <= p["AFRT"] <= p["AMAX"]:
             raise LaserError(f"PP parameters make no sense: {pp}")
@@ -148,7 +153,7 @@ class HokuyoLaser:
         end = min(p["AMAX"], p["AFRT"] + math.floor(self.fov[1] / per_step + 1e-9))
         self.request(Command("BM"), ok=("00", "02"))  # 02: the laser was already on
         self.measure = Measure("MD", start, end, self.cluster, 0, 0)
-        self._last_ms = None  # a new stream: no gap to the last one
+        self._clock.forget()  # a new stream: no gap to the last one
         self.request(self.measure.command_line())
         return self.measure
 
@@ -165,7 +170,9 @@ class HokuyoLaser:
         for f in frames:
             if isinstance(f, Scan) and f.status == "99" and self.measure is not None \
                     and f.measure.params()[:11] == self.measure.params()[:11]:
-                out.append(self._scan(f))
+                scan = self._scan(f)
+                if scan is not None:
+                    out.append(scan)
             else:
                 self.stats.unexpected += 1
         return out
@@ -174,16 +181,16 @@ class HokuyoLaser:
     def period_ms(self) -> float:
         return 60000.0 / self.params["SCAN"]
 
-    def _scan(self, f: Scan) -> LaserScan:
-        if self._last_ms is not None:
-            if f.timestamp_ms < self._last_ms:
-                self._wraps += 1
-            gap = (f.timestamp_ms - self._last_ms) % scip2.TIMESTAMP_MODULUS
-            self.stats.missed_scans += max(0, round(gap / (self.period_ms * (f.measure.skip + 1))) - 1)
-        self._last_ms = f.timestamp_ms
+    def _scan(self, f: Scan) -> LaserScan | None:
+        period = self.period_ms * (f.measure.skip + 1)
+        clock = self._clock(f.timestamp_ms, resume=round(period))
+        if clock is None:
+            self.stats.time_jumps += 1
+            return None
+        ms, gap = clock
+        self.stats.missed_scans += max(0, round(gap / period) - 1)
         self.stats.scans += 1
-        return LaserScan(t=(self._wraps * scip2.TIMESTAMP_MODULUS + f.timestamp_ms) / 1000.0,
-                         angles=self.angles(f.measure), ranges=self.ranges(f.values),
+        return LaserScan(t=ms / 1000.0, angles=self.angles(f.measure), ranges=self.ranges(f.values),
                          timestamp_ms=f.timestamp_ms)
 
     def angles(self, m: Measure) -> NDArray[np.float64]:
