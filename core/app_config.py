@@ -12,10 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from core import description
+from core import description, eds_file
 from core.config import Section
 from core.controller import Gains
 from core.description import RobotDescription
+from core.drivers import serialport
 from core.drivers.hokuyo import LaserConfig
 from core.drivers.kinect import KinectConfig
 from core.drivers.stargazer import DATA, StarGazerConfig
@@ -66,8 +67,8 @@ class CoreConfig:
 
 def _serial(sec: Section, models: tuple[str, ...], baudrate: int, read_timeout: float) -> SerialDevice:
     return SerialDevice(sec.text("model", choices=models), sec.text("port"),
-                        sec.integer("baudrate", baudrate, min=1),
-                        sec.number("read_timeout", read_timeout, min=0.001, max=1.0))
+                        serialport.baudrate_from(sec, baudrate),
+                        serialport.read_timeout_from(sec, read_timeout))
 
 
 def _path(sec: Section, name: str, base: Path) -> str | None:
@@ -104,13 +105,14 @@ def load(path: str | Path) -> CoreConfig:
         stargazer = (SerialDevice(model, sc.port, sc.baudrate, sc.read_timeout), sc)
     kinect = KinectConfig.from_section(top.table("kinect")) if top.has("kinect") else None
     drives = top.table("drives")
-    if not Path(drives.text("eds")).is_file():  # read again by DifferentialDrives.from_config
-        raise drives.error("eds", f"no such file: {drives.text('eds')!r}")
+    eds_file.checked_path(drives, "eds")  # read again by DifferentialDrives.from_config
 
-    s = top.table("controller") if top.has("controller") else Section({}, top.file, "controller")
-    gains = Gains(s.number("speed_gain", 1.0, min=0.0), s.number("turn_gain", 1.5, min=0.0))
+    s = top.optional_table("controller")
+    # 1/s: ten times the defaults; beyond, any error saturates the limits within a cycle
+    gains = Gains(s.number("speed_gain", 1.0, min=0.0, max=10.0),
+                  s.number("turn_gain", 1.5, min=0.0, max=15.0))
     s.finish()
-    s = top.table("timing") if top.has("timing") else Section({}, top.file, "timing")
+    s = top.optional_table("timing")
     timing = Timing(s.number("stream_timeout", 0.5, min=0.01, max=60.0),
                     s.number("master_timeout", 0.5, min=0.01, max=600.0),
                     s.number("max_backlog", 0.1, min=0.02, max=10.0),

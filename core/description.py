@@ -136,6 +136,12 @@ class RobotDescription:
     stargazer: Mounted
 
 
+REACH = 5.0  # m: a part's place on the robot, or a link's length, is within a few metres
+ANGLE = 360.0  # deg: an angle in the description is within a turn either way
+VARIANCE = 1e6  # the EKF's noise variances: beyond, its covariance arithmetic loses all precision
+RATE = 10_000.0  # Hz: a sensor's or the control loop's rate
+
+
 def wrap_pi(angle: float) -> float:
     """Wrap to (-pi, pi]."""
     w = math.remainder(angle, 2.0 * math.pi)
@@ -157,27 +163,29 @@ def _rotation(sec: Section, name: str) -> NDArray[np.float64]:
     return m
 
 
-def _triple(sec: Section, name: str, min: float | None = None) -> tuple[float, float, float]:
-    v = sec.numbers(name, length=3)
-    if min is not None and any(x < min for x in v):
-        raise sec.error(name, f"values must be >= {min}")
+def _variances(sec: Section, name: str) -> tuple[float, float, float]:
+    v = sec.numbers(name, length=3, min=0.0, max=VARIANCE)
     return (v[0], v[1], v[2])
 
 
+def _place(sec: Section, name: str) -> NDArray[np.float64]:
+    return np.array(sec.numbers(name, length=3, min=-REACH, max=REACH))
+
+
 def _joint(sec: Section) -> DhJoint:
-    direction = sec.integer("direction")
-    if direction not in (1, -1):
+    direction = sec.integer("direction", min=-1, max=1)
+    if direction == 0:
         raise sec.error("direction", "must be 1 or -1")
-    lower = math.radians(sec.number("min_deg", min=-360.0, max=360.0))
-    upper = math.radians(sec.number("max_deg", min=-360.0, max=360.0))
+    lower = math.radians(sec.number("min_deg", min=-ANGLE, max=ANGLE))
+    upper = math.radians(sec.number("max_deg", min=-ANGLE, max=ANGLE))
     if lower >= upper:
         raise sec.error("max_deg", "must be above min_deg")
     joint = DhJoint(
         name=sec.text("name"),
-        alpha=math.radians(sec.number("alpha_deg")),
-        a=sec.number("a"),
-        d=sec.number("d"),
-        zero_offset=math.radians(sec.number("zero_offset_deg", min=0.0, max=360.0)),
+        alpha=math.radians(sec.number("alpha_deg", min=-ANGLE, max=ANGLE)),
+        a=sec.number("a", min=-REACH, max=REACH),
+        d=sec.number("d", min=-REACH, max=REACH),
+        zero_offset=math.radians(sec.number("zero_offset_deg", min=0.0, max=ANGLE)),
         direction=direction,
         lower=lower,
         upper=upper,
@@ -200,28 +208,28 @@ def load(path: str | Path = DEFAULT_PATH) -> RobotDescription:
         raise lk.error("joints", "joint names must be unique")
     imu_sec = lk.table("imu")
     imu = FixedDh(
-        theta=math.radians(imu_sec.number("theta_deg")),
-        alpha=math.radians(imu_sec.number("alpha_deg")),
-        a=imu_sec.number("a"),
-        d=imu_sec.number("d"),
+        theta=math.radians(imu_sec.number("theta_deg", min=-ANGLE, max=ANGLE)),
+        alpha=math.radians(imu_sec.number("alpha_deg", min=-ANGLE, max=ANGLE)),
+        a=imu_sec.number("a", min=-REACH, max=REACH),
+        d=imu_sec.number("d", min=-REACH, max=REACH),
     )
     imu_sec.finish()
     mount_sec = lk.table("mount")
-    linkage = Linkage(joints, imu, np.array(mount_sec.numbers("xyz", length=3)))
+    linkage = Linkage(joints, imu, _place(mount_sec, "xyz"))
     mount_sec.finish()
     lk.finish()
 
     ks = top.table("kinect")
-    kinect = Kinect(_rotation(ks, "rotation"), np.array(ks.numbers("translation", length=3)),
-                    ks.number("rate_hz", min=1.0))
+    kinect = Kinect(_rotation(ks, "rotation"), _place(ks, "translation"),
+                    ks.number("rate_hz", min=1.0, max=RATE))
     ks.finish()
 
     imu_rate = top.table("imu")
-    imu_hz = imu_rate.number("rate_hz", min=1.0)
+    imu_hz = imu_rate.number("rate_hz", min=1.0, max=RATE)
     imu_rate.finish()
     enc = top.table("encoders")
-    enc_hz = enc.number("rate_hz", min=1.0)
-    enc_res = enc.integer("resolution", min=2)
+    enc_hz = enc.number("rate_hz", min=1.0, max=RATE)
+    enc_res = enc.integer("resolution", min=2, max=1 << 24)  # counts per turn: 24-bit encoders
     enc.finish()
 
     us = top.table("user")
@@ -234,44 +242,50 @@ def load(path: str | Path = DEFAULT_PATH) -> RobotDescription:
     if trim == "default":
         trim_speed = math.hypot(user.upper_arm, user.lower_arm)  # eq. 18
     else:
-        trim_speed = out.number("trim_speed", min=0.0)
+        trim_speed = out.number("trim_speed", min=0.0, max=2.0)  # m: an arm's reach
     outputs = Outputs(math.radians(out.number("theta_v_limit_deg", min=0.0, max=180.0)), trim_speed,
                       math.radians(out.number("trim_turn_deg", min=0.0, max=180.0)))
     out.finish()
 
     es = top.table("ekf")
-    ekf = EkfNoise(_triple(es, "p0", 0.0), _triple(es, "q", 0.0), _triple(es, "r", 0.0))
+    ekf = EkfNoise(_variances(es, "p0"), _variances(es, "q"), _variances(es, "r"))
     es.finish()
 
     cs = top.table("control")
-    control = Control(cs.number("desired_distance", min=0.0), cs.number("rate_hz", min=1.0),
-                      cs.number("max_speed", min=0.0), cs.number("max_accel", min=0.0),
-                      cs.number("max_turn_rate", min=0.0), cs.number("max_turn_accel", min=0.0))
+    control = Control(cs.number("desired_distance", min=0.0, max=3.0),  # m: within the lead's reach
+                      cs.number("rate_hz", min=1.0, max=1000.0),
+                      cs.number("max_speed", min=0.0, max=3.0),  # m/s: a guide robot at a run
+                      cs.number("max_accel", min=0.0, max=10.0),  # m/s^2: about 1 g
+                      cs.number("max_turn_rate", min=0.0, max=2 * math.pi),  # rad/s: a turn a second
+                      cs.number("max_turn_accel", min=0.0, max=20.0))  # rad/s^2
     cs.finish()
 
     bs = top.table("base")
-    base = Base(bs.number("diameter", min=0.1), bs.number("wheel_radius", min=0.01),
-                bs.number("track_width", min=0.05), bs.number("gear_ratio", min=1.0),
-                bs.number("mass", min=1.0))
+    base = Base(bs.number("diameter", min=0.1, max=REACH), bs.number("wheel_radius", min=0.01, max=1.0),
+                bs.number("track_width", min=0.05, max=REACH), bs.number("gear_ratio", min=1.0, max=1000.0),
+                bs.number("mass", min=1.0, max=10_000.0))  # kg
     bs.finish()
 
     ms = top.table("motor")
-    motor = Motor(ms.number("rated_power", min=1.0), ms.number("rated_torque", min=0.0),
-                  ms.number("peak_torque", min=0.0), ms.number("rated_speed_rpm", min=1.0),
-                  ms.number("max_speed_rpm", min=1.0), ms.integer("encoder_counts", min=1))
+    motor = Motor(ms.number("rated_power", min=1.0, max=100_000.0),  # W
+                  ms.number("rated_torque", min=0.0, max=1000.0),  # N m
+                  ms.number("peak_torque", min=0.0, max=1000.0),
+                  ms.number("rated_speed_rpm", min=1.0, max=100_000.0),
+                  ms.number("max_speed_rpm", min=1.0, max=100_000.0),
+                  ms.integer("encoder_counts", min=1, max=1 << 30))  # the drive's int32 position
     if motor.peak_torque < motor.rated_torque:
         raise ms.error("peak_torque", "must be at least rated_torque")
     ms.finish()
 
     ls = top.table("laser")
-    laser = Mounted(np.array(ls.numbers("xyz", length=3)))
-    fov = ls.numbers("fov_deg", length=2)
+    laser = Mounted(_place(ls, "xyz"))
+    fov = ls.numbers("fov_deg", length=2, min=-ANGLE, max=ANGLE)
     if not -135.0 <= fov[0] < fov[1] <= 135.0:
         raise ls.error("fov_deg", "must be increasing within the UTM-30LX's -135..135 deg")
     ls.finish()
 
     ss = top.table("stargazer")
-    stargazer = Mounted(np.array(ss.numbers("xyz", length=3)))
+    stargazer = Mounted(_place(ss, "xyz"))
     ss.finish()
     top.finish()
 

@@ -96,9 +96,13 @@ class DifferentialDrives:
             right_node=sec.integer("right_node", 2, min=1, max=127),
             left_sign=sign[sec.text("left_direction", "forward", choices=directions)],
             right_sign=sign[sec.text("right_direction", "reverse", choices=directions)],
-            heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=65535),
-            heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001),
-            feedback_cycles=sec.integer("feedback_cycles", 5, min=1))
+            # the watchdogs: a drive silent for up to 1 s (1 m at 1 m/s) is the most a base may run on
+            heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=500),
+            heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.002, max=1.0),
+            feedback_cycles=sec.integer("feedback_cycles", 5, min=1, max=50))  # 1 s at 50 Hz
+        if settings["heartbeat_timeout"] <= settings["heartbeat_ms"] / 1000.0:
+            raise sec.error("heartbeat_timeout", f"must be longer than the heartbeat period, "
+                                                 f"heartbeat_ms = {settings['heartbeat_ms']}")
         eds = sec.text("eds")
         sec.finish()  # every key checked before the bus is opened
         try:

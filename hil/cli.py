@@ -8,6 +8,9 @@ import pkgutil
 import sys
 
 import hil.commands
+from core.config import ConfigError
+from hil.pty import LinkError
+from hil.tcp import ListenError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,7 +24,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    rc: int = args.func(args)
+    # what a command's input can still get wrong once parsed: one line each, never a traceback
+    try:
+        rc: int = args.func(args)
+    except ConfigError as exc:
+        print(f"lead-hil {args.command}: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except (LinkError, ListenError) as exc:
+        print(f"lead-hil {args.command}: {exc}", file=sys.stderr)
+        return 1
     return rc
 
 

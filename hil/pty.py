@@ -18,6 +18,10 @@ if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
     from hil.delivery_process import DeliveryProcess, Outlet
 
 
+class LinkError(OSError):
+    """The symlink to a pty could not be made; says where and why."""
+
+
 class PtyPort:
     """One pty pair. `slave_path` is what a host opens as its serial port.
 
@@ -37,13 +41,24 @@ class PtyPort:
         self.tx_dropped = 0  # bytes the device sent that no host read in time (overrun)
         self.outlet: Outlet | None = None  # real time: a delivery worker writes the output
         if link is not None:
-            self.make_link(link)
+            try:
+                self.make_link(link)
+            except LinkError:
+                self.close()
+                raise
 
     def make_link(self, link: str | Path) -> None:
+        """Make `link` a symlink to the slave. An old symlink there (a previous run's) is replaced;
+        anything else is refused, never deleted."""
         p = Path(link)
-        if p.is_symlink() or p.exists():
+        if p.is_symlink():
             p.unlink()
-        p.symlink_to(self.slave_path)
+        try:
+            p.symlink_to(self.slave_path)
+        except FileExistsError:
+            raise LinkError(f"{p}: exists and is not a symlink: it is left alone") from None
+        except OSError as exc:
+            raise LinkError(f"{p}: cannot make a symlink there: {exc.strerror or exc}") from None
         self.link = p
 
     def fileno(self) -> int:

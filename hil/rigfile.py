@@ -11,8 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from core.config import Section
+from core.eds_file import CAN_BITRATES
 from firmware_emulators.kinect import MODES as KINECT_MODES
 from firmware_emulators.mti import MODELS
+from hil.arguments import DURATIONS, PORTS, SEEDS, directory_problem
 from hil.bus_listener import SHARED
 from hil.delivery import LEAD
 
@@ -78,7 +80,8 @@ def _device(sec: Section, name: str) -> DeviceSpec:
     elif name == "laser":
         transport = sec.text("transport", "usb", choices=("usb", "ethernet"))
         spec = DeviceSpec(name, True, options={"transport": transport,
-                                                "tcp_port": sec.integer("tcp_port", 0, min=0, max=65535)})
+                                                "tcp_port": sec.integer("tcp_port", 0, min=PORTS[0],
+                                                                        max=PORTS[1])})
     elif name == "stargazer":
         # Decision: 0 by default. A missed CalcStop is answered by the driver's own wall-clock retry, and
         # while a host waits on the wall a lockstep rig cannot tell whether to run time: not reproducible.
@@ -86,8 +89,8 @@ def _device(sec: Section, name: str) -> DeviceSpec:
         spec = DeviceSpec(name, True, options={
             "missed_calc_stops": sec.integer("missed_calc_stops", 0, min=0, max=10)})
     elif name == "drives":
-        spec = DeviceSpec(name, True, options={"bitrate": sec.integer("bitrate", 1_000_000, min=10_000,
-                                                                       max=1_000_000)})
+        bitrate = sec.integer("bitrate", 1_000_000, min=CAN_BITRATES[0], max=CAN_BITRATES[1])
+        spec = DeviceSpec(name, True, options={"bitrate": bitrate})
     elif name == "kinect":
         # the depth mode the core asks the emulator for (`mode` already says emulated or real)
         sizes = tuple(f"{m.width}x{m.height}" for m in KINECT_MODES)
@@ -103,8 +106,7 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
          realtime: bool | None = None, out: str | Path | None = None, core: bool | None = None) -> RigSpec:
     """Read a rig file; the keyword arguments (the command line's) override the file's values."""
     top = Section.load(path)
-    world, clock, rec, core_sec = (top.table(n) if top.has(n) else Section({}, top.file, n)  # defaults do
-                               for n in ("world", "clock", "recorder", "core"))
+    world, clock, rec, core_sec = (top.optional_table(n) for n in ("world", "clock", "recorder", "core"))
     devs = top.table("devices")
     devices = {}
     for name in list(devs.keys()):
@@ -114,10 +116,12 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
     for name in DEVICES:
         if name not in devices:
             raise devs.error(name, "missing (say mode = \"emulated\" or \"real\")")
-    file_seed = world.integer("seed", 0, min=0)
-    file_duration = world.number("duration", 10.0, min=0.0)
+    file_seed = world.integer("seed", 0, min=SEEDS[0], max=SEEDS[1])
+    file_duration = world.number("duration", 10.0, min=DURATIONS[0], max=DURATIONS[1])
     file_realtime = clock.text("mode", "lockstep", choices=("lockstep", "realtime")) == "realtime"
     file_out = rec.text("out", "runs")
+    if out is None and (problem := directory_problem(Path(file_out))) is not None:
+        raise rec.error("out", problem)
     file_core = core_sec.flag("run", False)
     run_core = file_core if core is None else core
     is_realtime = file_realtime if realtime is None else realtime
@@ -132,13 +136,14 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         lead=clock.number("lead", LEAD, min=0.0, max=1.0),
         # with the core attached, a lockstep rig always waits for it: that is what makes runs reproducible
         wait_for_core=clock.flag("wait_for_core", False) or (run_core and not is_realtime),
-        core_timeout=clock.number("core_timeout", 2.0, min=0.0),
+        core_timeout=clock.number("core_timeout", 2.0, min=0.0, max=600.0),
         cycle_lag=clock.number("cycle_lag", 0.04, min=0.0, max=1.0),
         core=run_core,
-        core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0),
-        core_start_at=core_sec.number("start_at", 1.0, min=0.0),
+        core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0, max=600.0),  # the core's
+        # s of world time the devices run before the core starts (the world is stepped until then)
+        core_start_at=core_sec.number("start_at", 1.0, min=0.0, max=60.0),
         out=Path(file_out if out is None else out),
-        chunk_size=rec.integer("chunk_size", 256 * 1024, min=1024),
+        chunk_size=rec.integer("chunk_size", 256 * 1024, min=1024, max=64 << 20),  # bytes: in memory
     )
     for sec in (world, clock, rec, core_sec, devs, top):
         sec.finish()

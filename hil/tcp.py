@@ -21,6 +21,10 @@ if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 
 
+class ListenError(OSError):
+    """The listening socket could not be made (the port in use, no such address); says which and why."""
+
+
 class TcpPort:
     """A listening socket; `fileno()` is the connected host's socket, or the listener while none is.
 
@@ -30,7 +34,11 @@ class TcpPort:
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, *,
                  max_pending: int = 1 << 20) -> None:
-        self._listener = socket.create_server((host, port), backlog=1)
+        try:
+            self._listener = socket.create_server((host, port), backlog=1)
+        except (OSError, OverflowError) as exc:  # OverflowError: a port outside 0..65535
+            why = getattr(exc, "strerror", None) or exc
+            raise ListenError(f"cannot listen on TCP {host}:{port}: {why}") from None
         self._listener.setblocking(False)
         self._client: socket.socket | None = None
         self._pending = bytearray()

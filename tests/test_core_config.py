@@ -14,6 +14,7 @@ from core_rig import toml
 from conftest import ROOT, project_env
 from core import app_config
 from core.config import ConfigError
+from core.drives import DifferentialDrives
 from core.timebase import TimeBase
 from firmware_emulators.cia402 import EDS_PATH
 
@@ -134,3 +135,83 @@ def test_a_device_that_does_not_answer_is_named(tmp_path: Path) -> None:
     assert done.returncode == 1
     assert done.stderr.strip() == \
         "lead-core: encoders: BoardError: no answer of type 0x02 from the encoder board"
+
+
+@pytest.mark.parametrize("edit,key", [
+    (("heartbeat_timeout = 0.2", "heartbeat_timeout = inf"), "drives.heartbeat_timeout"),
+    (("heartbeat_timeout = 0.2", "heartbeat_timeout = 1e308"), "drives.heartbeat_timeout"),
+    (("heartbeat_timeout = 0.2", "heartbeat_timeout = 0.04"), "drives.heartbeat_timeout"),  # < 50 ms
+    (("feedback_cycles = 5", "feedback_cycles = 9223372036854775807"), "drives.feedback_cycles"),
+])
+def test_the_drive_watchdogs_cannot_be_switched_off(tmp_path: Path, edit: tuple[str, str], key: str) -> None:
+    """Checked before the bus is opened (the example's socketcan bus does not exist here)."""
+    c = app_config.load(write(tmp_path, edit))
+    with pytest.raises(ConfigError) as exc:
+        DifferentialDrives.from_config(c.drives, c.description)
+    assert (exc.value.file, exc.value.key) == (str(tmp_path / "core.toml"), key)
+
+
+@pytest.mark.parametrize("edit,key", [
+    (("speed_gain = 1.0", "speed_gain = inf"), "controller.speed_gain"),
+    (("turn_gain = 1.5", "turn_gain = inf"), "controller.turn_gain"),
+    (("turn_gain = 1.5", "turn_gain = 1e300"), "controller.turn_gain"),
+    (("reply_reads = 200", "reply_reads = 9223372036854775807"), "laser.reply_reads"),
+    (("baudrate = 115200", "baudrate = 9223372036854775807"), "imu.baudrate"),
+])
+def test_every_number_is_finite_and_in_range(tmp_path: Path, edit: tuple[str, str], key: str) -> None:
+    with pytest.raises(ConfigError) as exc:
+        app_config.load(write(tmp_path, edit))
+    assert exc.value.key == key
+
+
+def bad_eds(tmp_path: Path, kind: str) -> Path:
+    text = EDS_PATH.read_text()
+    eds = tmp_path / "drive.eds"
+    if kind == "latin-1":  # one byte that is not UTF-8, in a comment
+        eds.write_bytes(text.replace("[DeviceInfo]", "; caf\xe9\n[DeviceInfo]").encode("latin-1"))
+    else:  # a bit rate far outside CAN's
+        eds.write_text(text.replace("[DeviceInfo]", "[DeviceComissioning]\nBaudrate=9223372036854775807\n\n"
+                                                    "[DeviceInfo]"))
+    return eds
+
+
+@pytest.mark.parametrize("kind,problem", [
+    ("latin-1", "not UTF-8 text (byte 0xE9 on line"),
+    ("baudrate", "[DeviceComissioning] Baudrate: 9223372036854775807 kbit/s is outside"),
+])
+def test_a_bad_eds_is_a_configuration_error_naming_the_key(tmp_path: Path, kind: str, problem: str) -> None:
+    eds = bad_eds(tmp_path, kind)
+    path = write(tmp_path, (f'eds = "{EDS_PATH}"', f'eds = "{eds}"'))
+    done = run_core(path)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(f"lead-core: configuration error: {path}: drives.eds: {eds}: {problem}")
+    assert done.stderr.count("\n") == 1
+
+
+def test_files_the_configuration_names_are_checked(tmp_path: Path) -> None:
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "robot.toml").mkdir()
+    for edit, file in [(('# map = "landmarks.toml"', 'map = "maps"'), tmp_path / "maps"),
+                       (('description = "default"', 'description = "robot.toml"'), tmp_path / "robot.toml")]:
+        with pytest.raises(ConfigError) as exc:
+            app_config.load(write(tmp_path, edit))
+        assert (exc.value.file, exc.value.key, exc.value.problem) == (str(file), "<file>",
+                                                                      "a directory, not a file")
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo", "latin-1"])
+def test_the_entry_point_refuses_a_config_that_is_no_utf8_file(tmp_path: Path, kind: str) -> None:
+    """A FIFO used to hang the core (waiting for a writer); a directory or a non-UTF-8 byte in a comment
+    was a traceback."""
+    path = tmp_path / "core.toml"
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.write_bytes(example_text().replace("# The core's", "# The core\xb4s", 1).encode("latin-1"))
+    done = run_core(path)
+    assert done.returncode == 2
+    problem = {"directory": "a directory, not a file", "fifo": "not a regular file",
+               "latin-1": "not UTF-8 text (byte 0xB4 on line 1)"}[kind]
+    assert done.stderr == f"lead-core: configuration error: {path}: <file>: {problem}\n"

@@ -19,7 +19,15 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
-from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
+from core.drivers.serialport import (
+    MAX_REPLY_READS,
+    SerialLike,
+    baudrate_from,
+    discard_input,
+    open_port,
+    read_ready,
+    read_timeout_from,
+)
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
 
@@ -58,10 +66,10 @@ class LaserConfig:
     @classmethod
     def from_section(cls, sec: Section, desc: RobotDescription) -> LaserConfig:
         """The keys of laser.toml, from any table (the core's configuration has them under [laser])."""
-        cfg = cls(port=sec.text("port"), baudrate=sec.integer("baudrate", 115200, min=1),
+        cfg = cls(port=sec.text("port"), baudrate=baudrate_from(sec, 115200),
                   fov=desc.laser_fov, cluster=sec.integer("cluster", 1, min=1, max=99),
-                  read_timeout=sec.number("read_timeout", 0.01, min=0.001, max=1.0),
-                  reply_reads=sec.integer("reply_reads", 200, min=1))
+                  read_timeout=read_timeout_from(sec, 0.01),
+                  reply_reads=sec.integer("reply_reads", 200, min=1, max=MAX_REPLY_READS))
         sec.finish()
         return cfg
 

@@ -6,6 +6,11 @@ from typing import Protocol
 
 import serial
 
+from core.config import Section
+
+BAUDRATES = (50, 4_000_000)  # bit/s: what UARTs and USB-serial bridges run at
+MAX_REPLY_READS = 10_000  # port reads to wait for a reply: at most minutes, not forever
+
 
 class SerialLike(Protocol):
     """What a driver needs of its port: pyserial's Serial and every serial_for_url port provide it."""
@@ -16,6 +21,15 @@ class SerialLike(Protocol):
     def write(self, data: bytes, /) -> int | None: ...
     def close(self) -> None: ...
     def reset_input_buffer(self) -> None: ...
+
+
+def baudrate_from(sec: Section, default: int) -> int:
+    return sec.integer("baudrate", default, min=BAUDRATES[0], max=BAUDRATES[1])
+
+
+def read_timeout_from(sec: Section, default: float) -> float:
+    """s, each port read: a silent device is noticed within a second."""
+    return sec.number("read_timeout", default, min=0.001, max=1.0)
 
 
 class PortError(OSError):

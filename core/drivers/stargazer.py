@@ -18,13 +18,23 @@ from pathlib import Path
 from core.config import ConfigError, Section
 from core.description import RobotDescription, wrap_pi
 from core.description import load as load_description
-from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
+from core.drivers.serialport import (
+    MAX_REPLY_READS,
+    SerialLike,
+    baudrate_from,
+    discard_input,
+    open_port,
+    read_ready,
+    read_timeout_from,
+)
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose
 
 DATA = Path(str(resources.files("core") / "data"))
 DEFAULT_PATH = DATA / "stargazer.toml"
 RESULT_PERIOD = 0.1  # s: 10 results a second
+MAP_SPAN = 1000.0  # m: a landmark map's coordinates, a building
+CEILING = 20.0  # m: a landmark's height above the floor
 
 
 class StarGazerError(RuntimeError):
@@ -47,14 +57,16 @@ class LandmarkMap:
     @classmethod
     def load(cls, path: str | Path = DATA / "landmarks.toml") -> LandmarkMap:
         top = Section.load(path)
-        height = top.number("height", min=0.0)
+        height = top.number("height", min=0.0, max=CEILING)
         marks: dict[int, Landmark] = {}
         for sec in top.tables("landmark"):
-            ident = sec.integer("id", min=0)
+            ident = sec.integer("id", min=0, max=0xFFFF)  # the HLD1's IDs are under 4096
             if ident in marks:
                 raise ConfigError(sec.file, sec.key("id"), f"landmark {ident} is listed twice")
-            marks[ident] = Landmark(ident, sec.number("x"), sec.number("y"), sec.number("z", height),
-                                    math.radians(sec.number("yaw_deg", 0.0)))
+            marks[ident] = Landmark(ident, sec.number("x", min=-MAP_SPAN, max=MAP_SPAN),
+                                    sec.number("y", min=-MAP_SPAN, max=MAP_SPAN),
+                                    sec.number("z", height, min=0.0, max=CEILING),
+                                    math.radians(sec.number("yaw_deg", 0.0, min=-360.0, max=360.0)))
             sec.finish()
         top.finish()
         return cls(marks)
@@ -93,15 +105,15 @@ class StarGazerConfig:
     def from_section(cls, sec: Section, desc: RobotDescription, maps: Path) -> StarGazerConfig:
         """The keys of stargazer.toml from any table; `map` (default landmarks.toml) is relative to `maps`."""
         map_path = maps / sec.text("map", "landmarks.toml")
-        cfg = cls(port=sec.text("port"), baudrate=sec.integer("baudrate", 115200, min=1),
+        cfg = cls(port=sec.text("port"), baudrate=baudrate_from(sec, 115200),
                   landmarks=LandmarkMap.load(map_path),
                   mount_xy=(float(desc.stargazer.xyz[0]), float(desc.stargazer.xyz[1])),
                   mark_type=sec.text("mark_type", "HLD1L",
                                      choices=("HLD1S", "HLD1L", "HLD2S", "HLD2L", "HLD3S", "HLD3L")),
                   byte_gap=sec.number("byte_gap", 0.05, min=0.0, max=1.0),
-                  calc_stop_tries=sec.integer("calc_stop_tries", 10, min=1),
-                  read_timeout=sec.number("read_timeout", 0.05, min=0.001, max=1.0),
-                  reply_reads=sec.integer("reply_reads", 100, min=1))
+                  calc_stop_tries=sec.integer("calc_stop_tries", 10, min=1, max=100),
+                  read_timeout=read_timeout_from(sec, 0.05),
+                  reply_reads=sec.integer("reply_reads", 100, min=1, max=MAX_REPLY_READS))
         sec.finish()
         return cfg
 

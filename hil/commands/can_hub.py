@@ -8,14 +8,18 @@ import signal
 import threading
 from typing import Any
 
+from core.eds_file import CAN_BITRATES
+from hil import arguments
 from hil.canhub import CanHub, bus_config
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("can-hub", help="run the virtual CAN bus (python-can interface 'socketcand')")
-    p.add_argument("--port", type=int, default=0, help="TCP port on 127.0.0.1 (default: any free one)")
-    p.add_argument("--bitrate", type=int, default=1_000_000, help="modelled bus bitrate, bit/s")
-    p.add_argument("--slcan", metavar="LINK", default=None,
+    p.add_argument("--port", type=arguments.port, default=0,
+                   help="TCP port on 127.0.0.1 (default: any free one)")
+    p.add_argument("--bitrate", type=arguments.integer(*CAN_BITRATES), default=1_000_000,
+                   help="modelled bus bitrate, bit/s")
+    p.add_argument("--slcan", metavar="LINK", type=arguments.link_path, default=None,
                    help="also attach a USB-CAN adapter emulation (slcan) on a pty, linked at LINK")
     p.set_defaults(func=run)
 

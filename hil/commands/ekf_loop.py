@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from core import description
+from hil import arguments
 from hil.scenarios.ekf_loop import (
     DURATION,
     ODOMETRY,
@@ -29,9 +30,10 @@ from hil.scenarios.ekf_loop import (
 
 def register(sub: Any) -> None:
     p = sub.add_parser("ekf-loop", help="hand EKF variants in the pybullet loop vs truth; table + plot")
-    p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--description", type=Path, default=description.DEFAULT_PATH, help="robot description")
-    p.add_argument("--seed", type=int, default=1, help="world (rough floor) and sensor noise seed")
+    p.add_argument("--out", required=True, type=arguments.out_dir, help="output directory")
+    p.add_argument("--description", type=arguments.config_file, default=description.DEFAULT_PATH,
+                   help="robot description")
+    p.add_argument("--seed", type=arguments.seed, default=1, help="world (rough floor) and sensor noise seed")
     p.add_argument("--floor", choices=("rough", "flat"), default="rough", help="the lab's floor")
     p.set_defaults(func=run)
 

@@ -14,15 +14,17 @@ from typing import Any
 import numpy as np
 
 from core import description
+from hil import arguments
 from hil.scenarios.paper_test1 import BEND, COLUMNS, TICK_HZ, Replay, replay
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("paper-test1", help="replay the paper's first test through the core; CSV + plot")
-    p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--description", type=Path, default=description.DEFAULT_PATH, help="robot description")
+    p.add_argument("--out", required=True, type=arguments.out_dir, help="output directory")
+    p.add_argument("--description", type=arguments.config_file, default=description.DEFAULT_PATH,
+                   help="robot description")
     p.add_argument("--mode", choices=("discrete", "paper"), default="discrete", help="EKF procedure")
-    p.add_argument("--seed", type=int, default=1, help="sensor noise seed")
+    p.add_argument("--seed", type=arguments.seed, default=1, help="sensor noise seed")
     p.set_defaults(func=run)
 
 

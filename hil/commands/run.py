@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from core.config import ConfigError
-from hil import rigfile
+from hil import arguments, rigfile
 from hil.core_config import core_env, write_core_config
 from hil.core_process import CoreProcess
 from hil.rig import Rig, Scenario
@@ -26,13 +26,14 @@ SCENARIOS: dict[str, Scenario] = {"walk": walk.SCENARIO}
 def register(sub: Any) -> None:
     p = sub.add_parser("run", help="run a scenario on the rig and record it to MCAP")
     p.add_argument("scenario", choices=sorted(SCENARIOS))
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", type=arguments.seed, default=None,
                    help="world and sensor noise seed (default: the rig file's)")
-    p.add_argument("--duration", type=float, default=None, help="s of world time (default: the rig file's)")
+    p.add_argument("--duration", type=arguments.duration, default=None,
+                   help="s of world time (default: the rig file's)")
     p.add_argument("--realtime", action="store_true", default=None, help="pace by the wall clock")
-    p.add_argument("--env", type=Path, default=rigfile.DEFAULT_PATH,
+    p.add_argument("--env", type=arguments.config_file, default=rigfile.DEFAULT_PATH,
                    help="rig file (TOML; default: all emulated, hil/data/rig.toml)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=arguments.out_dir, default=None,
                    help="directory for the recording (default: the rig file's)")
     p.add_argument("--no-core", action="store_true",
                    help="do not start the core: a scripted master drives the drives")

@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 from core.description import DhJoint, load
 from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
+from hil import arguments
 from hil.emulate import serve_serial_on_pty
 
 DEVICE = "encoders"
@@ -35,10 +36,12 @@ def linkage_truth(joints: tuple[DhJoint, ...]) -> Callable[[float], EncoderBoard
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--link", help="also make this path a symlink to the pty")
-    p.add_argument("--robot", default=None, help="robot description (default: the packaged robot.toml)")
-    p.add_argument("--seed", type=int, default=0, help="encoder oscillators, phases and noise")
-    p.add_argument("--clock-ppm", type=float, default=0.0, help="board crystal error")
+    p.add_argument("--link", type=arguments.link_path, help="also make this path a symlink to the pty")
+    p.add_argument("--robot", type=arguments.config_file, default=None,
+                   help="robot description (default: the packaged robot.toml)")
+    p.add_argument("--seed", type=arguments.seed, default=0, help="encoder oscillators, phases and noise")
+    p.add_argument("--clock-ppm", type=arguments.number(-1000.0, 1000.0), default=0.0,
+                   help="board crystal error")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -16,6 +16,7 @@ from core import description
 from core.drivers.kinect import KinectConfig, KinectDriver, KinectError
 from firmware_emulators.kinect import HFOV, MODES, VFOV, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode
+from hil import arguments
 from hil.kinect_feed import KinectFeed, Truth, record_frames
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
 from hil.unix_socket import UnixSocketServer
@@ -29,10 +30,13 @@ HELP = "emulated Kinect (OpenNI2 device emu://kinect); --record writes an ONI fi
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mode", choices=("320x240", "640x480"), default="320x240",
                         help="depth mode to record in (a live OpenNI2 program picks its own)")
-    parser.add_argument("--record", type=Path, metavar="FILE.oni", help="record through openni2.Recorder")
-    parser.add_argument("--frames", type=int, default=30, help="frames to record (with --record)")
-    parser.add_argument("--socket", type=Path, help="Unix socket for the driver plugin (default: in /tmp)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    parser.add_argument("--record", type=arguments.out_file, metavar="FILE.oni",
+                        help="record through openni2.Recorder")
+    parser.add_argument("--frames", type=arguments.integer(1, 100_000), default=30,
+                        help="frames to record (with --record)")
+    parser.add_argument("--socket", type=arguments.out_file,
+                        help="Unix socket for the driver plugin (default: in /tmp)")
+    parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the sensor noise")
 
 
 def walking_user() -> Truth:

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from firmware_emulators.utm30lx import UTM_30LX, Utm30lx
+from hil import arguments
 from hil.emulate import serve_serial_on_pty, serve_serial_on_tcp
 from hil.scene2d import paper_arena
 from hil.tcp import DEFAULT_PORT
@@ -17,23 +18,18 @@ DEVICE = "laser"
 HELP = "Hokuyo UTM-30LX (SCIP 2.0) on a pty, or on TCP like the UTM-30LX-EW"
 
 
-def tcp_address(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit() or not 0 <= int(port) < 65536:
-        raise argparse.ArgumentTypeError(f"{text!r} is not HOST:PORT")
-    return host or "127.0.0.1", int(port)
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--link", help="also make this symlink to the pty (e.g. /tmp/ttyACM-laser)")
-    where.add_argument("--tcp", type=tcp_address, metavar="HOST:PORT", nargs="?",
+    where.add_argument("--link", type=arguments.link_path,
+                       help="also make this symlink to the pty (e.g. /tmp/ttyACM-laser)")
+    where.add_argument("--tcp", type=arguments.tcp_address, metavar="HOST:PORT", nargs="?",
                        const=("127.0.0.1", DEFAULT_PORT),
                        help=f"listen on TCP instead of a pty (default 127.0.0.1:{DEFAULT_PORT}; "
                             "port 0 = any free one)")
-    p.add_argument("--pose", type=float, nargs=3, default=[1.0, 1.5, 90.0], metavar=("X", "Y", "HEADING_DEG"),
+    p.add_argument("--pose", type=arguments.pose, nargs=3, default=[1.0, 1.5, 90.0],
+                   metavar=("X", "Y", "HEADING_DEG"),
                    help="the laser's pose in the room (m, m, deg)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the range noise")
+    p.add_argument("--seed", type=arguments.seed, default=0, help="seed of the range noise")
 
 
 def run(args: argparse.Namespace) -> int:

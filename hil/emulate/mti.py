@@ -9,6 +9,7 @@ import numpy as np
 
 from firmware_emulators.imu_model import G, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import MODELS, MtiEmulator
+from hil import arguments
 from hil.emulate import serve_serial_on_pty
 
 DEVICE = "mti"
@@ -35,11 +36,12 @@ def swaying_hand(t: float) -> ImuTruth:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--link", help="also make this path a symlink to the pty")
+    p.add_argument("--link", type=arguments.link_path, help="also make this path a symlink to the pty")
     p.add_argument("--model", choices=sorted(MODELS), default="mti-1g",
                    help="MTi generation (default: the first-generation MTi of the 2012 paper)")
-    p.add_argument("--seed", type=int, default=0, help="sensor noise seed")
-    p.add_argument("--clock-ppm", type=float, default=0.0, help="device crystal error")
+    p.add_argument("--seed", type=arguments.seed, default=0, help="sensor noise seed")
+    p.add_argument("--clock-ppm", type=arguments.number(-1000.0, 1000.0), default=0.0,
+                   help="device crystal error")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ import math
 from core.description import load as load_description
 from core.drivers.stargazer import LandmarkMap
 from firmware_emulators.stargazer import StarGazer, StarGazerTruth
+from hil import arguments
 from hil.emulate import serve_serial_on_pty
 
 DEVICE = "stargazer"
@@ -16,15 +17,18 @@ HELP = "Hagisonic StarGazer landmark localiser on a pty"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--link", help="also make this symlink to the pty (e.g. /tmp/ttyUSB-stargazer)")
-    p.add_argument("--map", help="landmark map (TOML); default: core/data/landmarks.toml")
-    p.add_argument("--pose", type=float, nargs=3, default=[2.5, 3.0, 0.0], metavar=("X", "Y", "HEADING_DEG"),
+    p.add_argument("--link", type=arguments.link_path,
+                   help="also make this symlink to the pty (e.g. /tmp/ttyUSB-stargazer)")
+    p.add_argument("--map", type=arguments.config_file,
+                   help="landmark map (TOML); default: core/data/landmarks.toml")
+    p.add_argument("--pose", type=arguments.pose, nargs=3, default=[2.5, 3.0, 0.0],
+                   metavar=("X", "Y", "HEADING_DEG"),
                    help="the robot's pose in the room (m, m, deg)")
-    p.add_argument("--circle", type=float, default=0.0, metavar="RADIUS",
+    p.add_argument("--circle", type=arguments.number(0.0, 100.0), default=0.0, metavar="RADIUS",
                    help="drive a circle of this radius (m) about X, Y at 0.3 m/s, starting with HEADING_DEG")
-    p.add_argument("--update-delay", type=float, default=2.5,
+    p.add_argument("--update-delay", type=arguments.number(0.0, 60.0), default=2.5,
                    help="seconds from SetEnd to ~!ParameterUpdate` (the guide: 2-3 s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise")
+    p.add_argument("--seed", type=arguments.seed, default=0, help="seed of the measurement noise")
 
 
 def run(args: argparse.Namespace) -> int:
