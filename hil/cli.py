@@ -6,6 +6,7 @@ import argparse
 import importlib
 import pkgutil
 import sys
+from typing import NoReturn
 
 import hil.commands
 from core.config import ConfigError
@@ -13,8 +14,15 @@ from hil.pty import LinkError
 from hil.tcp import ListenError
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A usage error is one line on stderr (the usage itself is --help's)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lead-hil", description=__doc__)
+    parser = OneLineParser(prog="lead-hil", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(hil.commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"hil.commands.{info.name}")

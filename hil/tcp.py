@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import os
 import socket
 import struct
 import termios
@@ -37,7 +38,7 @@ class TcpPort:
         try:
             self._listener = socket.create_server((host, port), backlog=1)
         except (OSError, OverflowError) as exc:  # OverflowError: a port outside 0..65535
-            why = getattr(exc, "strerror", None) or exc
+            why = os.strerror(exc.errno) if getattr(exc, "errno", None) else exc
             raise ListenError(f"cannot listen on TCP {host}:{port}: {why}") from None
         self._listener.setblocking(False)
         self._client: socket.socket | None = None

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import os
 import threading
 from pathlib import Path
 
+import pytest
 import serial
 
 from firmware_emulators.serial_device import Emission
-from hil.pty import PtyPort
+from hil.pty import LinkError, PtyPort
 from hil.realtime import run_serial_realtime
 
 
@@ -79,3 +81,17 @@ def test_realtime_runner_emits_samples_in_order_and_answers_commands() -> None:
             host.close()
     assert ticks == [b"T%05d\n" % i for i in range(30)]
     assert isinstance(device.truth, float)
+
+
+def test_a_link_replaces_an_old_symlink_but_never_a_file(tmp_path: Path) -> None:
+    old = tmp_path / "tty-old"
+    old.symlink_to("/dev/pts/nonexistent")  # a previous run's, left behind
+    with PtyPort(old) as port:
+        assert os.readlink(old) == port.slave_path
+    victim = tmp_path / "notes.txt"
+    victim.write_text("keep me\n")
+    with pytest.raises(LinkError, match="exists and is not a symlink"):
+        PtyPort(victim)
+    assert victim.read_text() == "keep me\n"
+    with pytest.raises(LinkError, match="No such file or directory"):
+        PtyPort(tmp_path / "absent" / "tty")
