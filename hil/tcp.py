@@ -37,9 +37,11 @@ class TcpPort:
                  max_pending: int = 1 << 20) -> None:
         try:
             self._listener = socket.create_server((host, port), backlog=1)
-        except (OSError, OverflowError) as exc:  # OverflowError: a port outside 0..65535
-            why = os.strerror(exc.errno) if getattr(exc, "errno", None) else exc
+        except OSError as exc:  # create_server's message repeats the address: the plain reason only
+            why = os.strerror(exc.errno) if exc.errno else str(exc)
             raise ListenError(f"cannot listen on TCP {host}:{port}: {why}") from None
+        except OverflowError:
+            raise ListenError(f"cannot listen on TCP {host}:{port}: no such port") from None
         self._listener.setblocking(False)
         self._client: socket.socket | None = None
         self._pending = bytearray()
