@@ -40,6 +40,8 @@ def read_text(path: str | Path, file: str | None = None, key: str = FILE_KEY) ->
     except OSError as exc:
         raise fail("no such file" if exc.errno == errno.ENOENT else
                    f"cannot open: {exc.strerror or exc}") from None
+    except ValueError:  # a NUL byte in the path
+        raise fail("not a valid path") from None
     mode = os.fstat(fd).st_mode
     if not stat.S_ISREG(mode):
         os.close(fd)

@@ -158,6 +158,8 @@ def _rotation(sec: Section, name: str) -> NDArray[np.float64]:
         raise sec.error(name, "expected three rows of three numbers") from None
     if m.shape != (3, 3):
         raise sec.error(name, "expected three rows of three numbers")
+    if not np.all(np.abs(m) <= 1.0 + 1e-6):  # NaN fails too
+        raise sec.error(name, "is not a rotation matrix (its entries are within -1..1)")
     if not np.allclose(m @ m.T, np.eye(3), atol=1e-6) or abs(np.linalg.det(m) - 1.0) > 1e-6:
         raise sec.error(name, "is not a rotation matrix (orthonormal, determinant 1)")
     return m
