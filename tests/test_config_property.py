@@ -21,6 +21,8 @@ from core import app_config, description
 from core.config import ConfigError
 from core.drives import DifferentialDrives
 from firmware_emulators.cia402 import EDS_PATH
+from hil import rigfile
+from hil.arguments import DURATIONS
 
 DELETE = object()  # the key is removed
 EXAMPLE = tomllib.loads((ROOT / "core" / "data" / "core.example.toml").read_text()
@@ -161,3 +163,17 @@ def test_any_robot_description_loads_or_names_its_key(data: st.DataObject) -> No
     desc = load_or_error(doc, description.load)
     if desc is not None:
         assert all(math.isfinite(x) for x in numbers_in(desc))
+
+
+RIG = tomllib.loads(rigfile.DEFAULT_PATH.read_text())
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_any_rig_file_loads_or_names_its_key(data: st.DataObject) -> None:
+    # recorder.out is a directory the rig writes: tests/test_cli_arguments
+    doc = mutated(RIG, data.draw(changes_of(RIG, skip=("recorder",))))
+    spec = load_or_error(doc, rigfile.load)
+    if spec is not None:
+        assert all(math.isfinite(x) for x in numbers_in(spec))
+        assert spec.duration <= DURATIONS[1] and spec.core_start_at <= 60.0  # every run ends
