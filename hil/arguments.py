@@ -104,6 +104,16 @@ def link_path(text: str) -> Path:
     return path
 
 
+def socket_path(text: str) -> Path:
+    """Where to listen on a Unix socket: in an existing directory, and nothing there but an old socket."""
+    path = Path(text)
+    if os.path.lexists(path) and not path.is_socket():
+        raise argparse.ArgumentTypeError(f"{text} exists and is not a socket: it is left alone")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{path.parent} is not a directory")
+    return path
+
+
 def json_object(text: str) -> dict[str, Any]:
     try:
         value = json.loads(text)

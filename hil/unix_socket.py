@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
 class UnixSocketServer:
     def __init__(self, path: str | Path, *, send_timeout: float = 1.0) -> None:
         self.path = Path(path)
-        with contextlib.suppress(FileNotFoundError):
+        if self.path.is_socket():  # an old socket is replaced; anything else makes bind fail, untouched
             self.path.unlink()
         self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._listener.bind(str(self.path))

@@ -88,11 +88,13 @@ def test_link_in_a_missing_directory_is_one_line(device: str) -> None:
         2, f"lead-hil emulate {device}: error: argument --link: /nonexistent/dir is not a directory")
 
 
-def test_link_never_deletes_a_file(tmp_path: Path) -> None:
+@pytest.mark.parametrize("args,kind", [(("emulate", "mti", "--link"), "symlink"),
+                                       (("emulate", "kinect", "--socket"), "socket")])
+def test_a_path_to_make_never_deletes_a_file(tmp_path: Path, args: tuple[str, ...], kind: str) -> None:
     victim = tmp_path / "notes.txt"
     victim.write_text("keep me\n")
-    assert fails("emulate", "mti", "--link", str(victim)) == (
-        2, f"lead-hil emulate mti: error: argument --link: {victim} exists and is not a symlink: "
+    assert fails(*args, str(victim)) == (
+        2, f"lead-hil {args[0]} {args[1]}: error: argument {args[2]}: {victim} exists and is not a {kind}: "
            "it is left alone")
     assert victim.read_text() == "keep me\n"
 

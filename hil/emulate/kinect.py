@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="record through openni2.Recorder")
     parser.add_argument("--frames", type=arguments.integer(1, 100_000), default=30,
                         help="frames to record (with --record)")
-    parser.add_argument("--socket", type=arguments.out_file,
+    parser.add_argument("--socket", type=arguments.socket_path,
                         help="Unix socket for the driver plugin (default: in /tmp)")
     parser.add_argument("--seed", type=arguments.seed, default=0, help="seed of the sensor noise")
 
