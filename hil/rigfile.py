@@ -139,7 +139,8 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         core_timeout=clock.number("core_timeout", 2.0, min=0.0, max=600.0),
         cycle_lag=clock.number("cycle_lag", 0.04, min=0.0, max=1.0),
         core=run_core,
-        core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0, max=600.0),  # s: as the core's own
+        # s: the core's own timing.startup_timeout range
+        core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0, max=600.0),
         # s of world time the devices run before the core starts (the world is stepped until then)
         core_start_at=core_sec.number("start_at", 1.0, min=0.0, max=60.0),
         out=Path(file_out if out is None else out),
