@@ -40,10 +40,13 @@ class LocalisationParams:
 
     @classmethod
     def from_section(cls, sec: Section) -> LocalisationParams:
-        p = cls(sec.number("fix_sigma_xy", min=1e-4),
-                math.radians(sec.number("fix_sigma_heading_deg", min=1e-3)),
-                sec.number("drift_xy", min=0.0), math.radians(sec.number("drift_heading_deg", min=0.0)),
-                sec.number("gate", min=1.0), sec.integer("confirm", min=1), sec.number("history", min=0.0))
+        p = cls(sec.number("fix_sigma_xy", min=1e-4, max=10.0),  # m: within a room
+                math.radians(sec.number("fix_sigma_heading_deg", min=1e-3, max=180.0)),
+                sec.number("drift_xy", min=0.0, max=10.0),
+                math.radians(sec.number("drift_heading_deg", min=0.0, max=180.0)),
+                sec.number("gate", min=1.0, max=1e6),  # chi-square: 1e6 accepts any fix
+                sec.integer("confirm", min=1, max=1000),
+                sec.number("history", min=0.0, max=60.0))  # s of odometry in memory
         sec.finish()
         return p
 

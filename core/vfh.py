@@ -53,21 +53,25 @@ class VfhParams:
 
     @classmethod
     def from_section(cls, sec: Section, desc: RobotDescription) -> VfhParams:
-        window = sec.number("window", min=0.5)
+        window = sec.number("window", min=0.5, max=30.0)  # m: the laser's 30 m
         cell = sec.number("cell", min=0.01, max=window / 3.0)
         cells = round(window / cell)
         sector = sec.number("sector_deg", min=0.5, max=45.0)
         if abs(360.0 / sector - round(360.0 / sector)) > 1e-9:
             raise sec.error("sector_deg", "must divide 360 degrees")
-        low = sec.number("threshold_low", min=0.0)
+        low = sec.number("threshold_low", min=0.0, max=1e9)  # sums of c^2 (a - b d^2) over a window
         p = cls(cell=cell, cells=cells + 1 - cells % 2, sector=math.radians(sector),
-                robot_radius=desc.base.diameter / 2.0, safety_distance=sec.number("safety_distance", min=0.0),
-                c_max=sec.integer("c_max", min=1), hit=sec.integer("hit", min=1),
-                miss=sec.integer("miss", min=0), magnitude_a=sec.number("magnitude_a", min=1.0),
-                threshold_low=low, threshold_high=sec.number("threshold_high", min=low),
-                mask_certainty=sec.integer("mask_certainty", min=0),
-                wide_valley=sec.integer("wide_valley", min=1), mu_target=sec.number("mu_target", min=0.0),
-                mu_current=sec.number("mu_current", min=0.0), mu_previous=sec.number("mu_previous", min=0.0),
+                robot_radius=desc.base.diameter / 2.0,
+                safety_distance=sec.number("safety_distance", min=0.0, max=5.0),
+                c_max=sec.integer("c_max", min=1, max=255), hit=sec.integer("hit", min=1, max=255),  # HIMM
+                miss=sec.integer("miss", min=0, max=255),
+                magnitude_a=sec.number("magnitude_a", min=1.0, max=1e3),
+                threshold_low=low, threshold_high=sec.number("threshold_high", min=low, max=1e9),
+                mask_certainty=sec.integer("mask_certainty", min=0, max=255),
+                wide_valley=sec.integer("wide_valley", min=1, max=720),  # sectors
+                mu_target=sec.number("mu_target", min=0.0, max=1e3),
+                mu_current=sec.number("mu_current", min=0.0, max=1e3),
+                mu_previous=sec.number("mu_previous", min=0.0, max=1e3),
                 laser_xy=(float(desc.laser.xyz[0]), float(desc.laser.xyz[1])),
                 max_turn_rate=desc.control.max_turn_rate)
         if p.mu_target <= p.mu_current + p.mu_previous:

@@ -27,11 +27,12 @@ class WaypointParams:
         points = []
         for i, pt in enumerate(raw):
             if (not isinstance(pt, list) or len(pt) != 2
-                    or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pt)):
+                    or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pt)
+                    or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in pt)):  # m: a building
                 raise sec.error("points", f"point {i}: expected [x, y] in metres, got {pt!r}")
             points.append((float(pt[0]), float(pt[1])))
-        p = cls(tuple(points), sec.number("reach_radius", min=0.01), sec.integer("laps", min=1),
-                sec.number("speed", min=0.0))
+        p = cls(tuple(points), sec.number("reach_radius", min=0.01, max=10.0),
+                sec.integer("laps", min=1, max=1000), sec.number("speed", min=0.0, max=3.0))  # m/s
         sec.finish()
         return p
 
