@@ -9,12 +9,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
+from hypothesis import settings
+
 from hil.child_env import checkout_env
 from hil.fair_slice import set_slice
 
 ROOT = Path(__file__).resolve().parents[1]
 
 T = TypeVar("T")
+
+# Speed is for the benchmarks: on a loaded 2-core machine hypothesis's per-example deadline is a flake,
+# never a finding, so no property test has one.
+settings.register_profile("lead-hil", deadline=None)
+settings.load_profile("lead-hil")
 
 
 def project_env(**extra: str) -> dict[str, str]:
