@@ -38,12 +38,13 @@ from firmware_emulators.mti import MtiEmulator
 from hil import rigfile
 from hil.child_env import checkout_env
 from hil.clock import RealtimeClock
+from hil.devices import start_streams
+from hil.devices.kinect import MODE as KINECT_MODE
 from hil.fair_slice import kernel_default
 from hil.pty import PtyPort
 from hil.realtime import run_serial_realtime
 from hil.rig import Rig, RunReport
 from hil.scenarios.walk import SCENARIO
-from hil.stream_hosts import KINECT_MODE, start_streams
 
 # The host: reads the MTi's pty and stamps every whole Xbus message with the wall time it arrived.
 HOST = """
@@ -88,7 +89,7 @@ def run(realtime: bool, duration: float, mode: Mode = KINECT_MODE, *, delivered:
         if host:
             proc = mti_host(rig.ports()["mti"], duration + 2, host)
             time.sleep(1.0)  # the host has opened the pty
-        hosts = start_streams(rig.ports(), mode)
+        hosts = start_streams(rig.ports(), {"kinect": mode})
         t0 = time.perf_counter()
         report = rig.run()
         wall = time.perf_counter() - t0

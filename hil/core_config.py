@@ -15,44 +15,20 @@ from pathlib import Path
 from typing import Any
 
 from core import description
-from firmware_emulators.cia402 import EDS_PATH
-from hil.openni2_folder import FOLDER, SOCKET_ENV
-from hil.rig import NODES, Rig
+from hil.devices import DEVICES
+from hil.rig import Rig
 
-EMULATED_KINECT_URI = "emu://kinect"
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
 def core_config(rig: Rig) -> dict[str, Any]:
     """The core's configuration (core/app_config.py's schema, as on the robot) for this rig's ports."""
     spec = rig.spec
-    where = {link.name: link.where for link in rig.links}
-
-    def port(name: str) -> str:
-        if spec.emulated(name):
-            return where[name]
-        real = spec.devices[name].where
-        assert isinstance(real, str), f"{name}: a serial device is found by a path or URL"
-        return real
-
     cfg: dict[str, Any] = {"description": str(description.DEFAULT_PATH)}
-    imu_model = spec.devices["mti"].options.get("model", "mti-1g") if spec.emulated("mti") else "mti-1g"
-    cfg["imu"] = {"model": imu_model, "port": port("mti")}
-    # the models the rig emulates, named as the core's schema names them
-    for name, model in (("encoders", "mae2-board-v1"), ("laser", "utm-30lx"), ("stargazer", "hld1")):
-        cfg[name] = {"model": model, "port": port(name)}
-    if spec.emulated("stargazer") and not spec.realtime:
-        # lockstep start-up runs device time slower than the wall (hil.startup): SetEnd's 2.5 s of
-        # device time need more than the default 100 reads of 0.05 s
-        cfg["stargazer"]["reply_reads"] = 2000
-        cfg["stargazer"]["byte_gap"] = 0.0  # the emulator takes bytes at any rate (time stands still)
-    if spec.emulated("kinect"):
-        cfg["kinect"] = {"source": EMULATED_KINECT_URI, "openni2": str(FOLDER),
-                        "mode": spec.devices["kinect"].options["resolution"]}
-    else:
-        cfg["kinect"] = {"source": spec.devices["kinect"].where}
-    cfg["drives"] = {"eds": str(EDS_PATH), "left_node": NODES[0], "right_node": NODES[1],
-                     "can": rig.can_options()}
+    for name, device in DEVICES.items():
+        d = spec.devices[name]
+        key, table = device.core_section(d, rig.where[name] if d.emulated else d.where, not spec.realtime)
+        cfg[key] = table
     if not spec.realtime:
         # the core's wall-clock bounds, as long as the rig's own: in lockstep the rig's speed, not the
         # devices', decides how long the wall clock sees the master silent
@@ -65,8 +41,10 @@ def core_config(rig: Rig) -> dict[str, Any]:
 
 def core_env(rig: Rig) -> dict[str, str]:
     """Environment variables for the core process."""
-    where = rig.ports()
-    return {SOCKET_ENV: where["kinect"]} if "kinect" in where else {}
+    env: dict[str, str] = {}
+    for name, where in rig.ports().items():
+        env |= DEVICES[name].core_env(where)
+    return env
 
 
 def _string(s: str) -> str:

@@ -31,7 +31,7 @@ from hil.recorder import Recorder
 
 BATCH = 64  # calls per message on the pipe: one write syscall each
 PIPE_SIZE = 1 << 20  # bytes: room for a few depth frames before the rig waits for the child
-METHODS = ("json", "serial", "can", "depth", "laser", "transform", "pose", "metadata")
+METHODS = ("json", "serial", "can", "depth", "laser_scan", "transform", "pose", "metadata")
 
 
 class RecorderError(RuntimeError):
@@ -96,7 +96,7 @@ class RecorderProcess:
     serial = _forward("serial")
     can = _forward("can")
     depth = _forward("depth")
-    laser = _forward("laser")
+    laser_scan = _forward("laser_scan")
     transform = _forward("transform")
     pose = _forward("pose")
     metadata = _forward("metadata")

@@ -52,7 +52,6 @@ _TPDO_IDS = {base + n for base in co.TPDO_BASE for n in range(1, 128)}
 class Recording:
     path: Path
     serial: dict[str, list[Chunk]] = field(default_factory=dict)
-    kinect_requests: list[Chunk] = field(default_factory=list)
     depth: list[tuple[float, NDArray[np.uint16]]] = field(default_factory=list)
     can: list[Frame] = field(default_factory=list)
     cycles: list[dict[str, Any]] = field(default_factory=list)
@@ -86,10 +85,7 @@ def read(path: str | Path) -> Recording:
                 d = json.loads(message.data)
                 chunk = Chunk(t, d["direction"] == "device_to_host", base64.b64decode(d["data"]),
                               d.get("written"))
-                if d["port"] == "kinect":
-                    rec.kinect_requests.append(chunk)
-                else:
-                    rec.serial.setdefault(d["port"], []).append(chunk)
+                rec.serial.setdefault(d["port"], []).append(chunk)
             elif topic == "/kinect/depth":
                 img = RawImage()
                 img.ParseFromString(message.data)

@@ -18,113 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
-from firmware_emulators.kinect import FPS
-from firmware_emulators.kinect_wire import encode_frame
-from firmware_emulators.serial_device import Emission
-from hil.canhub import BusFrame, CanHub, Fate, LocalNode
-from hil.devices import KinectLink, SerialLink
-from hil.pty import PtyPort
-from hil.recording import Chunk, Frame, Recording
-from hil.rig import NODES, Rig, Scenario
+from hil.devices import DEVICES
+from hil.recording import Frame, Recording
+from hil.rig import Rig, Scenario
 from hil.rigfile import RigSpec
-from hil.unix_socket import UnixSocketServer
 from pybullet_world.policy import ScriptedPolicy
 from pybullet_world.world import PHYSICS_HZ
-
-NS = 1e-9  # a recording's times are whole nanoseconds: within this, a recorded time is the rig's
-
-
-class ReplayDevice:
-    """A SerialDevice that plays one port's recorded device chunks, each gated on the host's bytes."""
-
-    def __init__(self, chunks: list[Chunk]) -> None:
-        self._out: list[tuple[int, Chunk]] = []  # (host bytes before it, chunk)
-        host = 0
-        for c in chunks:
-            if c.from_device:
-                self._out.append((host, c))
-            else:
-                host += len(c.data)
-        self.host = 0  # host bytes received so far
-        self._i = 0
-        self.mode: Any = None  # for KinectLink's checks: never renders
-        self.baudrate = 0  # a recording has no line rate: its chunks keep their recorded times
-
-    def set_truth(self, truth: Any) -> None:
-        """The recording is the truth."""
-
-    def next_event(self) -> float | None:
-        if self._i < len(self._out) and self._out[self._i][0] <= self.host:
-            return self._out[self._i][1].at
-        return None
-
-    def step(self, t: float, rx: bytes) -> list[Emission]:
-        self.host += len(rx)
-        out = []
-        while (at := self.next_event()) is not None and at <= t + NS:
-            c = self._out[self._i][1]
-            out.append(Emission(c.t, c.data))  # written now, recorded at its own time
-            self._i += 1
-        return out
-
-    @property
-    def remaining(self) -> int:
-        return len(self._out) - self._i
-
-
-def kinect_chunks(requests: list[Chunk], depth: list[tuple[float, NDArray[np.uint16]]]) -> list[Chunk]:
-    """The Kinect's wire, rebuilt: the host's mode requests and each recorded frame encoded as the
-    emulator sent it (index counted from 1, timestamp its exposure tick)."""
-    frames = [Chunk(t, True, encode_frame(i + 1, round(round(t * FPS) * 1_000_000 / FPS), d))
-              for i, (t, d) in enumerate(depth)]
-    # a frame follows the requests recorded before it (in time: the recording keeps them apart)
-    return sorted([*requests, *frames], key=lambda c: (c.t, c.from_device))
-
-
-class ReplayKinectLink(KinectLink):
-    def step(self, t: float) -> list[Emission]:
-        rx, self.rx = self.rx, b""
-        return self.device.step(t, rx)
-
-
-class ReplayNode:
-    """One drive's recorded frames, each handed to the bus at its recorded start once the master has put
-    as many frames on the bus as before it in the recording. One per drive, as the recorded rig had:
-    each receives the other's frames, so the bus delivers to in-process nodes at the same times."""
-
-    def __init__(self, node: LocalNode, number: int, frames: list[Frame]) -> None:
-        self.node = node
-        self._out: list[tuple[int, Frame]] = []
-        master = 0
-        for f in frames:
-            if not f.from_node:
-                master += 1
-            elif f.can_id & 0x7F == number:
-                self._out.append((master, f))
-        self.master_seen = 0
-        self._i = 0
-
-    def record(self, f: BusFrame) -> None:  # a hub recorder: counts the master's frames on the bus
-        if f.fate == Fate.RELAYED and not Frame(f.end, 0.0, f.can_id, f.data).from_node:
-            self.master_seen += 1
-
-    def _next(self) -> float | None:
-        if self._i < len(self._out) and self._out[self._i][0] <= self.master_seen:
-            f = self._out[self._i][1]
-            return f.end - f.wire_time
-        return None
-
-    def step(self, t: float) -> None:
-        """The frames due by t (a world step or a delivery, when the recorded drives stepped), each
-        handed in at its recorded start."""
-        self.node.receive(t)  # what the master sent is only counted
-        while (start := self._next()) is not None and start <= t + NS:
-            f = self._out[self._i][1]
-            self.node.send(t if abs(start - t) <= NS else start, f.can_id, f.data)
-            self._i += 1
 
 
 class ReplayWorld:
@@ -152,7 +51,6 @@ REPLAY = Scenario("replay", lambda spec: ScriptedPolicy([]), lambda t: (0.0, 0.0
 class ReplayRig(Rig):
     def __init__(self, spec: RigSpec, recording: Recording, workdir: Path, mcap: Path) -> None:
         self.recording = recording
-        self.nodes: list[ReplayNode] = []
         super().__init__(spec, REPLAY, workdir, mcap)
 
     def _make_world(self) -> Any:
@@ -162,26 +60,13 @@ class ReplayRig(Rig):
         """No world to cast rays in and no sensing: nothing to compile."""
 
     def _build(self) -> None:
-        rec = self.recording
-        for name in ("mti", "encoders", "laser", "stargazer"):
-            if name in rec.serial:
-                pty = PtyPort(self.workdir / f"tty-{name}")
-                self.links.append(SerialLink(name, ReplayDevice(rec.serial[name]), pty, lambda: None,
-                                             self.recorder, str(pty.link)))
-        if rec.depth:
-            sock = UnixSocketServer(self.workdir / "kinect.sock")
-            device = ReplayDevice(kinect_chunks(rec.kinect_requests, rec.depth))
-            self.links.append(ReplayKinectLink("kinect", device, sock, lambda: None,  # type: ignore[arg-type]
-                                               self.recorder, str(sock.path)))
-        self.hub = CanHub(0, bitrate=int(self.spec.devices["drives"].options["bitrate"]),
-                          clock=self.clock.now, stepped=True)
-        self._can_recording()
-        for number in NODES:
-            node = ReplayNode(self.hub.attach(), number, rec.can)
-            self.hub.add_recorder(node)
-            self.nodes.append(node)
-        self._core_wait()
-        self.hub.start()
+        b = self._builder()
+        try:
+            for name, device in DEVICES.items():
+                device.replay(b, self.spec.devices[name], self.recording)
+        finally:
+            self._take(b)
+        self._start_bus()
 
     def event(self, t: float) -> int:
         """As the recorded rig: the serial devices, and at each world step the drives' frames."""
@@ -192,14 +77,6 @@ class ReplayRig(Rig):
         if physics:
             self.can_step(t)
         return written
-
-    def can_step(self, t: float) -> None:
-        assert self.hub is not None
-        with self.profile.part("hub"):
-            self.hub.run_bus()
-            for node in self.nodes:
-                node.step(t)
-            self.hub.run_bus()
 
 
 @dataclass(frozen=True)

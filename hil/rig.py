@@ -22,39 +22,27 @@ from typing import Any
 import numpy as np
 
 from core import description
-from core.drivers.stargazer import LandmarkMap
 from core.rotations import matrix_to_quat
-from firmware_emulators.cia402 import Cia402Drive, MotorParams
-from firmware_emulators.encoder_board import EncoderBoard
-from firmware_emulators.kinect import KinectEmulator
-from firmware_emulators.kinect import sense as kinect_sense
-from firmware_emulators.mti import MtiEmulator
-from firmware_emulators.stargazer import StarGazer
-from firmware_emulators.utm30lx import Utm30lx
-from hil import truth_adapters as ta
 from hil.bus_listener import BusListener
-from hil.canhub import BusFrame, CanHub, Fate, bus_config
+from hil.canhub import CanHub, bus_config
 from hil.clock import LockstepClock, RealtimeClock
 from hil.core_process import CoreProcess
 from hil.cycle_wait import CycleWait
 from hil.delivery_process import DeliveryProcess
-from hil.devices import DriveNode, KinectLink, LaserLink, SerialLink, drive_inputs, on_time
+from hil.devices import DEVICES
+from hil.devices.base import Build, Bus
+from hil.devices.link import SerialLink, on_time
 from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.profile import Profile
-from hil.pty import PtyPort
-from hil.recorder import Records
 from hil.recorder_process import RecorderProcess
 from hil.rigfile import RigSpec
-from hil.scripted_master import Command, ScriptedMaster
+from hil.scripted_master import Command
 from hil.startup import StartUp, StartUpError, wait_idle
-from hil.tcp import TcpPort
 from hil.telemetry_sink import TelemetrySink
-from hil.unix_socket import UnixSocketServer
+from hil.truth_cache import TruthCache
 from pybullet_world.policy import UserPolicy
 from pybullet_world.world import World
 
-NODES = (1, 2)  # left, right (docs/can.md)
-LASER_FOV = (-3 * math.pi / 4, 3 * math.pi / 4)  # the world's 1081 rays
 START_HOLD = 0.2  # s a button press lasts
 TELEMETRY_POLL = 0.001  # s of wall time between looks at the core's telemetry socket (see run)
 PORT_POLL = 0.001  # s of wall time between reads of the ports while cycling (see serial_step)
@@ -68,46 +56,6 @@ class Scenario:
     policy: Callable[[RigSpec], UserPolicy]
     drive_command: Command
     start_press: float | None = None  # s after the run's origin at which the user presses start (0.2 s)
-
-
-class CanRecording:
-    """Hub observer -> the recorder: every frame on the wire at its bus time (the end of its frame, as a
-    controller stamps it), with its wire time; a corrupted frame is recorded as the error frame it was."""
-
-    def __init__(self, recorder: Records) -> None:
-        self.recorder = recorder
-
-    def record(self, f: BusFrame) -> None:
-        if f.fate in (Fate.RELAYED, Fate.CORRUPTED):
-            self.recorder.can(f.end, f.can_id, b"" if f.error else f.data, is_extended_id=f.extended,
-                              is_error_frame=f.error, wire_time=f.end - f.start)
-
-
-class TruthCache:
-    """The world's truth at the last physics step, each getter computed at most once per step."""
-
-    def __init__(self, world: World, profile: Profile, recorder: Records) -> None:
-        self.world, self.profile, self.recorder = world, profile, recorder
-        self._t = -1.0
-        self._memo: dict[Any, Any] = {}
-
-    def get(self, key: Any, compute: Callable[[], Any], part: str = "truth") -> Any:
-        if self._t != self.world.t:
-            self._t, self._memo = self.world.t, {}
-        if key not in self._memo:
-            with self.profile.part(part):
-                self._memo[key] = compute()
-        return self._memo[key]
-
-    def laser(self) -> np.ndarray:
-        def scan() -> np.ndarray:
-            truth = self.world.laser()
-            self.recorder.laser(truth.t, "/truth/laser", "laser", *LASER_FOV, truth.ranges)
-            return ta.laser(truth)
-        return self.get("laser", scan, "laser")  # type: ignore[no-any-return]
-
-    def depth(self, width: int, height: int) -> Any:
-        return self.get(("depth", width, height), lambda: self.world.depth(width, height), "depth")
 
 
 @dataclass
@@ -140,9 +88,9 @@ class Rig:
         self.truth = TruthCache(self.world, self.profile, self.recorder)
         self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
         self.links: list[SerialLink] = []
-        self.hub: CanHub | None = None
-        self.drives: list[DriveNode] = []
-        self.master: ScriptedMaster | None = None
+        self.where: dict[str, Any] = {}  # device -> what the core opens (emulated devices)
+        self.bus: Bus | None = None  # the emulated devices' CAN bus
+        self.hub: CanHub | None = None  # its hub
         self.cycle_wait: CycleWait | None = None
         self.listener: BusListener | None = None  # a real bus, recorded
         self.deliveries: list[DeliveryProcess] = []  # real time: the delivery workers
@@ -179,87 +127,52 @@ class Rig:
         return World(self.desc, floor=self.spec.floor, seed=self.spec.seed,
                      policy=self.scenario.policy(self.spec))
 
-    def _serial(self, name: str, device: Any, truth: Callable[[], Any],
-                link: type[SerialLink] = SerialLink) -> None:
-        if name == "laser" and self.spec.devices[name].options["transport"] == "ethernet":
-            tcp = TcpPort("127.0.0.1", int(self.spec.devices[name].options["tcp_port"]))
-            port: Any = tcp
-            where = "socket://{}:{}".format(*tcp.address)
-        else:
-            pty = PtyPort(self.workdir / f"tty-{name}")
-            port, where = pty, str(pty.link)
-        self.links.append(link(name, device, port, truth, self.recorder, where))
+    def _builder(self) -> Build:
+        spec = self.spec
+        return Build(self.workdir, spec.seed, self.desc, self.recorder, self.clock.now, self.period,
+                     self.world, self.truth, self._start_held, self.scenario.drive_command,
+                     scripted=not spec.wait_for_core and not spec.core, links=self.links, where=self.where)
 
     def _build(self) -> None:
-        spec, seed, w, tr = self.spec, self.spec.seed, self.world, self.truth
-        if spec.emulated("mti"):
-            mti = MtiEmulator(spec.devices["mti"].options["model"], seed=seed)
-            self._serial("mti", mti, lambda: ta.mti(tr.get("imu", w.imu)))
-        if spec.emulated("encoders"):
-            self._serial("encoders", EncoderBoard(seed=seed + 1),
-                         lambda: ta.encoders(tr.get("joints", w.joints), start=self._start_held()))
-        if spec.emulated("laser"):
-            self._serial("laser", Utm30lx(seed=seed + 2), tr.laser, LaserLink)
-        if spec.emulated("stargazer"):
-            marks = LandmarkMap.load()
-            mount = self.desc.stargazer.xyz
-            sg = StarGazer(list(marks.landmarks.values()), mount_xy=(float(mount[0]), float(mount[1])),
-                           seed=seed + 3,
-                           missed_calc_stops=spec.devices["stargazer"].options["missed_calc_stops"])
-            self._serial("stargazer", sg, lambda: ta.stargazer(tr.get("pose", w.pose)))
-        if spec.emulated("kinect"):
-            sock = UnixSocketServer(self.workdir / "kinect.sock")
-            self.links.append(KinectLink("kinect", KinectEmulator(seed + 4), sock, lambda: None,
-                                         self.recorder, str(sock.path), render=tr.depth))
-        if spec.emulated("drives"):
-            self._build_can()
-        elif spec.devices["drives"].options["record"]:
-            where = spec.devices["drives"].where
-            assert isinstance(where, dict)
-            self.listener = BusListener(where, self.recorder, self.clock.now)
+        b = self._builder()
+        try:
+            for name, device in DEVICES.items():
+                d = self.spec.devices[name]
+                if d.emulated:
+                    device.build(b, d)
+                else:
+                    device.build_real(b, d)
+        finally:
+            self._take(b)
+        self._start_bus()
 
-    def _build_can(self) -> None:
-        d = self.desc
-        self.hub = CanHub(0, bitrate=int(self.spec.devices["drives"].options["bitrate"]),
-                          clock=self.clock.now, stepped=True)
-        self._can_recording()
-        params = MotorParams(rated_power=d.motor.rated_power, rated_torque=d.motor.rated_torque,
-                             peak_torque=d.motor.peak_torque, max_speed_rpm=d.motor.max_speed_rpm,
-                             encoder_counts=d.motor.encoder_counts, gear_ratio=d.base.gear_ratio)
-        self.drives = [DriveNode(Cia402Drive(n, params), self.hub.attach())
-                       for n in NODES]
-        if not self._core_wait() and not self.spec.core:  # no core: a scripted master drives them
-            self.master = ScriptedMaster(self.hub.attach(), self.scenario.drive_command,
-                                         period=self.period, nodes=NODES, wheel_radius=d.base.wheel_radius,
-                                         track_width=d.base.track_width, gear_ratio=d.base.gear_ratio,
-                                         counts=d.motor.encoder_counts)
-        self.hub.start()
+    def _take(self, b: Build) -> None:
+        """What the devices were built into (also after a failure: `close` closes it)."""
+        self.bus, self.listener = b.bus, b.listener
+        self.hub = None if b.bus is None else b.bus.hub
 
-    def _can_recording(self) -> None:
-        assert self.hub is not None
-        self.hub.add_recorder(CanRecording(self.recorder))
+    def _start_bus(self) -> None:
+        if self.hub is not None:
+            self._core_wait()
+            self.hub.start()
 
-    def _core_wait(self) -> bool:
+    def _core_wait(self) -> None:
         """Lockstep with the core: it is the master, and its frames wait for their cycle's boundary."""
         if not self.spec.wait_for_core:
-            return False
-        assert self.hub is not None
-        self.cycle_wait = CycleWait(NODES)
+            return
+        assert self.bus is not None and self.hub is not None
+        self.cycle_wait = CycleWait(self.bus.nodes)
         self.hub.arrival_observers.append(self.cycle_wait.arrived)
         self.hub.hold = True
-        return True
 
     @property
     def period(self) -> float:
         return 1.0 / self.desc.control.rate_hz
 
     def can_options(self) -> dict[str, Any]:
-        """python-can options that join the rig's bus."""
-        if self.hub is not None:
-            return bus_config(self.hub.port)
-        where = self.spec.devices["drives"].where
-        assert isinstance(where, dict)
-        return where
+        """python-can options that join the rig's own bus (its hub)."""
+        assert self.hub is not None
+        return bus_config(self.hub.port)
 
     def ports(self) -> dict[str, str]:
         """Device name -> what a host opens for it (pty path, socket:// URL, Unix socket path)."""
@@ -329,8 +242,7 @@ class Rig:
             self.cycle_wait.restart()
             self._frame_gate = True  # see serial_step
             for link in self.links:
-                if isinstance(link, KinectLink):
-                    link.last_frame_us = None  # start-up's frames were taken before `cycling` (StartUp)
+                link.forget_awaited()  # start-up's frames were taken before `cycling` (StartUp)
         length = self.spec.duration if duration is None else duration
         end = self.origin + length
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
@@ -402,9 +314,8 @@ class Rig:
         checkout, they held the rig for seconds while the core's reply timeouts ran out, and in real time
         the first frame (33 ms) made the loop late. Draws from no device's generator."""
         self._warm = True
-        self.world.laser()
-        for width, height in ((320, 240), (640, 480)):
-            kinect_sense(ta.kinect(self.world.depth(width, height)).depth, np.random.default_rng(0))
+        for device in DEVICES.values():
+            device.warm_up(self.world)
 
     def _power_on(self, until: float) -> None:
         """The devices' time before the core starts: they boot, stream, fill their buffers."""
@@ -426,14 +337,13 @@ class Rig:
         for i, link in enumerate(self.links):
             if not (poll or link.due(t)):
                 continue  # nothing for it now (most events are another device's)
-            # OpenNI2 keeps only a stream's newest frame: one written before the core has taken the last
-            # would replace it in some runs and not in others. The core publishes each frame's body
-            # (/core/body) as it takes it.
-            if (self._frame_gate and isinstance(link, KinectLink) and link.due(t)
-                    and link.last_frame_us is not None):
+            # A frame written before the core has taken the link's last (OpenNI2 keeps only a stream's
+            # newest) would replace it in some runs and not in others. The core publishes each frame's
+            # body (/core/body) as it takes it.
+            if self._frame_gate and link.due(t) and (awaited := link.awaited()) is not None:
                 assert self.telemetry is not None
                 with self.profile.part("core wait"):
-                    if not self.telemetry.wait_frame(link.last_frame_us, self.spec.core_timeout):
+                    if not self.telemetry.wait_frame(awaited, self.spec.core_timeout):
                         self.frame_gate_timeouts += 1
             with self.profile.part(link.part):
                 if poll:
@@ -456,17 +366,10 @@ class Rig:
     def can_step(self, t: float) -> None:
         """The CAN side at t: the scripted master's frames, the bus, both drives with the world's wheel
         state, the bus again; the drives' torques go to the world's wheels."""
-        if self.hub is None:
+        if self.bus is None:
             return
         with self.profile.part("hub"):
-            if self.master is not None:
-                self.master.step(t)
-            self.hub.run_bus()
-            inputs = drive_inputs(self.truth.get("wheels", self.world.wheels))
-            for dn, (speed, load) in zip(self.drives, inputs, strict=True):
-                dn.step(t, speed, load)
-            self.hub.run_bus()
-            self.world.robot.set_wheel_torques(*ta.wheel_torques(*(dn.wheel_torque() for dn in self.drives)))
+            self.bus.step(t)
 
     def _record_truth(self, t: float) -> None:
         w, rec = self.world, self.recorder

@@ -6,30 +6,15 @@ are refused. hil/data/rig.toml is the all-emulated default.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from core.config import Section
-from firmware_emulators.kinect import MODES as KINECT_MODES
-from firmware_emulators.mti import MODELS
-from hil.bus_listener import SHARED
 from hil.delivery import LEAD
+from hil.devices import DEVICES
+from hil.devices.base import DeviceSpec
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
-SERIAL_DEVICES = ("mti", "encoders", "laser", "stargazer")
-DEVICES = (*SERIAL_DEVICES, "kinect", "drives")
-
-
-@dataclass(frozen=True)
-class DeviceSpec:
-    """One device. Emulated: the rig makes its port; real: `where` is what the core opens (a serial path
-    or pyserial URL, an OpenNI2 URI, python-can options), and the rig leaves the device alone."""
-
-    name: str
-    emulated: bool
-    where: str | dict[str, Any] | None = None  # real devices only
-    options: dict[str, Any] = field(default_factory=dict)  # emulated devices: model, transport, ...
 
 
 @dataclass(frozen=True)
@@ -57,44 +42,11 @@ class RigSpec:
 
 
 def _device(sec: Section, name: str) -> DeviceSpec:
-    mode = sec.text("mode", choices=("emulated", "real"))
-    spec: DeviceSpec
-    if mode == "real":
-        if name == "kinect":
-            spec = DeviceSpec(name, False, sec.text("uri"))
-        elif name == "drives":
-            can = sec.table("can")
-            options = {k: can.raw(k) for k in list(can.keys())}
-            interface = can.text("interface")  # python-can needs at least the interface
-            record = sec.flag("record", False)
-            if record and interface not in SHARED:
-                raise sec.error("record", f"a {interface} bus is the core's alone; only "
-                                          f"{', '.join(SHARED)} buses can be listened to")
-            spec = DeviceSpec(name, False, options, {"record": record})
-        else:
-            spec = DeviceSpec(name, False, sec.text("port"))
-    elif name == "mti":
-        spec = DeviceSpec(name, True, options={"model": sec.text("model", "mti-1g", choices=tuple(MODELS))})
-    elif name == "laser":
-        transport = sec.text("transport", "usb", choices=("usb", "ethernet"))
-        spec = DeviceSpec(name, True, options={"transport": transport,
-                                                "tcp_port": sec.integer("tcp_port", 0, min=0, max=65535)})
-    elif name == "stargazer":
-        # Decision: 0 by default. A missed CalcStop is answered by the driver's own wall-clock retry, and
-        # while a host waits on the wall a lockstep rig cannot tell whether to run time: not reproducible.
-        # The retry is tested in tests/test_stargazer.py (the driver against `lead-hil emulate stargazer`).
-        spec = DeviceSpec(name, True, options={
-            "missed_calc_stops": sec.integer("missed_calc_stops", 0, min=0, max=10)})
-    elif name == "drives":
-        spec = DeviceSpec(name, True, options={"bitrate": sec.integer("bitrate", 1_000_000, min=10_000,
-                                                                       max=1_000_000)})
-    elif name == "kinect":
-        # the depth mode the core asks the emulator for (`mode` already says emulated or real)
-        sizes = tuple(f"{m.width}x{m.height}" for m in KINECT_MODES)
-        spec = DeviceSpec(name, True, options={"resolution": sec.text("resolution", "320x240",
-                                                                        choices=sizes)})
+    device = DEVICES[name]
+    if sec.text("mode", choices=("emulated", "real")) == "real":
+        spec = device.real(sec)
     else:
-        spec = DeviceSpec(name, True)
+        spec = DeviceSpec(name, True, options=device.options(sec))
     sec.finish()
     return spec
 

@@ -1,7 +1,7 @@
-"""Stand-in hosts for runs without the core (`lead-hil run --start-streams`, the rig's tests): the
-command that starts each device's stream, as its driver would send it, written into the rig's ports
-before the run starts (so a lockstep run sees it at its first step, every time), and a reader that keeps
-the Kinect's socket drained. The MTi and the encoder board stream by themselves."""
+"""Stand-in hosts for runs without the core (`lead-hil run --start-streams`, the rig's tests): each device
+writes the command that starts its stream, as its driver would, into the rig's ports before the run
+starts (so a lockstep run sees it at its first step, every time; hil.devices.start_streams); a host on a
+socket goes on reading, so the rig never waits on it."""
 
 from __future__ import annotations
 
@@ -9,12 +9,6 @@ import os
 import socket
 import threading
 from dataclasses import dataclass, field
-
-from core.protocols import stargazer as sg
-from firmware_emulators.kinect_wire import Mode, encode_mode
-
-LASER_MD = b"MD0000108001000\n"  # steps 0..1080, no grouping, every scan, until QT
-KINECT_MODE = Mode(320, 240, 30)
 
 
 def write_to_pty(path: str, data: bytes) -> None:
@@ -57,26 +51,3 @@ class StreamHosts:
     def close(self) -> None:
         for host in self.sockets:
             host.close()
-
-
-def _unix(path: str) -> socket.socket:
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    sock.connect(path)
-    return sock
-
-
-def start_streams(where: dict[str, str], kinect: Mode = KINECT_MODE) -> StreamHosts:
-    """Start the laser's and the StarGazer's streams and the Kinect's in `kinect`'s mode (`where`: device
-    name -> the rig's port for it, as `Rig.ports()` gives)."""
-    hosts = StreamHosts()
-    if "laser" in where:
-        if where["laser"].startswith("socket://"):
-            host, port = where["laser"].removeprefix("socket://").rsplit(":", 1)
-            hosts.sockets.append(SocketHost(socket.create_connection((host, int(port))), LASER_MD))
-        else:
-            write_to_pty(where["laser"], LASER_MD)
-    if "stargazer" in where:
-        write_to_pty(where["stargazer"], sg.command("CalcStart"))
-    if "kinect" in where:
-        hosts.sockets.append(SocketHost(_unix(where["kinect"]), encode_mode(kinect)))
-    return hosts

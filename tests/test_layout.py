@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -56,3 +57,27 @@ def test_the_checker_catches_forbidden_imports() -> None:
     assert violations("firmware_emulators", "from core.protocols.xbus import encode\n") == []
     assert violations("pybullet_world", "def f():\n    import hil.clock\n") == ["hil.clock"]
     assert violations("core", "import numpy\nfrom core.ekf import Ekf\n") == []
+
+
+# -- the device registry: a device is named in its own module (hil/devices/NAME.py) and nowhere else of hil
+DEVICE_LITERAL = re.compile(r"""["'](mti|encoders|laser|stargazer|kinect|drives)["']""")
+
+
+def device_literals(source: str) -> list[str]:
+    return [m.group(0) for m in DEVICE_LITERAL.finditer(source)]
+
+
+def test_no_file_of_hil_outside_the_registry_names_a_device() -> None:
+    found = {}
+    for path in sorted((ROOT / "hil").rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if rel.parts[:2] != ("hil", "devices") and (names := device_literals(path.read_text())):
+            found[str(rel)] = names
+    assert found == {}
+
+
+def test_the_device_checker_catches_a_name() -> None:
+    assert device_literals('if name == "laser":\n') == ['"laser"']
+    assert device_literals("spec.devices['drives']\n") == ["'drives'"]
+    assert device_literals('"/laser/scan", laser_scan, "lasers"\n') == []
+

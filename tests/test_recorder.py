@@ -48,7 +48,7 @@ def test_every_record_type_reads_back(tmp_path: Path) -> None:
         rec.can(0.020, 0x181, b"\x37\x06", channel="can0", wire_time=75e-6)
         rec.json("/core/outputs", 0.030, {"O_S": 0.1, "O_T": -0.2, "O_D": 0.81, "reason": ""})
         rec.depth(0.033, "/kinect/depth", "kinect", depth)
-        rec.laser(0.025, "/laser/scan", "laser", -np.pi / 2, np.pi / 2, ranges)
+        rec.laser_scan(0.025, "/laser/scan", "laser", -np.pi / 2, np.pi / 2, ranges)
         rec.transform(0.04, "world", "robot", [1, 2, 0], [0, 0, 0, 1])
         rec.pose(0.05, "/truth/robot", "world", [1, 2, 0], [0, 0, 0, 1])
         rec.metadata("run", {"scenario": "walk", "seed": "7"})

@@ -28,7 +28,7 @@ def _calls(rec: Records, n: int) -> None:
         rec.json("/truth/state", t, {"k": k, "x": [0.5, float("nan")]})
         if k % 10 == 0:
             rec.depth(t, "/kinect/depth", "kinect", np.full((24, 32), k, np.uint16))
-            rec.laser(t, "/laser/scan", "laser", -1.0, 1.0, np.linspace(0.1, 30.0, 181))
+            rec.laser_scan(t, "/laser/scan", "laser", -1.0, 1.0, np.linspace(0.1, 30.0, 181))
             rec.transform(t, "world", "robot", (k, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
             rec.pose(t, "/truth/robot", "world", (k, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 

@@ -10,7 +10,8 @@ from pathlib import Path
 from conftest import lead_hil, project_env
 from hil import recording
 from hil.recording import Chunk
-from hil.replay import ReplayDevice, compare
+from hil.replay import compare
+from hil.replay_device import ReplayDevice
 
 
 def test_a_reply_waits_for_the_host_bytes_that_came_before_it() -> None:

@@ -28,9 +28,11 @@ from core.config import ConfigError
 from hil import rigfile
 from hil.core_config import core_config, to_toml
 from hil.cycle_wait import CycleWait
+from hil.devices import start_streams
+from hil.devices.drives import DriveBus
+from hil.devices.laser import MD as LASER_MD
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
-from hil.stream_hosts import LASER_MD, start_streams
 
 RATES = {"/serial/mti/device_to_host": 100.0, "/serial/encoders/device_to_host": 250.0,
          "/serial/laser/device_to_host": 40.0, "/serial/stargazer/device_to_host": 10.0,
@@ -251,7 +253,8 @@ def test_the_core_wait_reports_cycles_nobody_answered(tmp_path: Path) -> None:
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
-        assert rig.master is None  # the core is the master: the rig sends no commands of its own
+        # the core is the master: the rig sends no commands of its own
+        assert isinstance(rig.bus, DriveBus) and rig.bus.master is None
         report = rig.run()
     # boundaries T_k + cycle_lag (0.04 s) up to 0.1 s: k = 1, 2, 3
     assert report.cycles_waited == 3 and report.core_timeouts == [1, 2, 3]

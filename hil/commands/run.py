@@ -15,10 +15,10 @@ from core.config import ConfigError
 from hil import rigfile
 from hil.core_config import core_env, write_core_config
 from hil.core_process import CoreProcess
+from hil.devices import start_streams
 from hil.rig import Rig, Scenario
 from hil.scenarios import walk
 from hil.startup import StartUpError
-from hil.stream_hosts import start_streams
 
 SCENARIOS: dict[str, Scenario] = {"walk": walk.SCENARIO}
 

@@ -12,9 +12,10 @@ import can
 
 from core import description
 from firmware_emulators.cia402 import Cia402Drive, MotorParams
+from hil.devices import drives as device
 from hil.realtime import run_can_realtime
 
-DEVICE = "drives"
+DEVICE = device.NAME
 HELP = "CiA 402 wheel drives (CANopen) on a python-can bus"
 
 

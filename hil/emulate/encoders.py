@@ -9,9 +9,10 @@ from collections.abc import Callable
 
 from core.description import DhJoint, load
 from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
+from hil.devices import encoders as device
 from hil.emulate import serve_serial_on_pty
 
-DEVICE = "encoders"
+DEVICE = device.NAME
 HELP = "MAE2 capture board (eight PWM encoders, start/trim buttons), protocol v1"
 
 SWEEP_DEG, SWEEP_HZ = 30.0, 0.2

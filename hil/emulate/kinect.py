@@ -16,13 +16,14 @@ from core import description
 from core.drivers.kinect import KinectConfig, KinectDriver, KinectError
 from firmware_emulators.kinect import HFOV, MODES, VFOV, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode
+from hil.devices import kinect as device
 from hil.kinect_feed import KinectFeed, Truth, record_frames
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
 from hil.unix_socket import UnixSocketServer
 from pybullet_world import person
 from pybullet_world.raycast import Intrinsics, Scene
 
-DEVICE = "kinect"
+DEVICE = device.NAME
 HELP = "emulated Kinect (OpenNI2 device emu://kinect); --record writes an ONI file"
 
 

@@ -9,9 +9,10 @@ import numpy as np
 
 from firmware_emulators.imu_model import G, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import MODELS, MtiEmulator
+from hil.devices import mti as device
 from hil.emulate import serve_serial_on_pty
 
-DEVICE = "mti"
+DEVICE = device.NAME
 HELP = "Xsens MTi (Xbus): MTData2 (mti-300) or the first-generation legacy MTData (mti-1g)"
 
 YAW_AMP, YAW_HZ = math.radians(20.0), 0.2

@@ -9,9 +9,10 @@ import math
 from core.description import load as load_description
 from core.drivers.stargazer import LandmarkMap
 from firmware_emulators.stargazer import StarGazer, StarGazerTruth
+from hil.devices import stargazer as device
 from hil.emulate import serve_serial_on_pty
 
-DEVICE = "stargazer"
+DEVICE = device.NAME
 HELP = "Hagisonic StarGazer landmark localiser on a pty"
 
 

@@ -28,7 +28,7 @@ from core.kinematics import Chain, fk
 from core.rotations import matrix_to_quat, quat_log, quat_mul
 from firmware_emulators.imu_model import MTI_1G, ImuModel
 from firmware_emulators.mae2 import Mae2
-from hil import truth_adapters
+from hil.devices.mti import imu_truth
 from hil.scenarios import walk
 from pybullet_world.policy import GoalSeekingPolicy
 from pybullet_world.robot import WheelSpeedServo
@@ -96,7 +96,7 @@ def record(desc: RobotDescription, seed: int = 1, duration: float = DURATION, fl
                 rec.samples.append((t, ENCODERS, tuple(j.theta_from_raw(raw_angle(m.position(float(a))))
                                                        for j, m, a in zip(joints, mae2, raw, strict=True))))
             for t in _tick(imu_clock, 1.0 / desc.imu_rate_hz, t_next):
-                r = mti.sample(t, truth_adapters.mti(w.imu()))
+                r = mti.sample(t, imu_truth(w.imu()))
                 rec.samples.append((t, IMU, (*r.acc.tolist(), *r.gyr.tolist())))
             for t in _tick(odo_clock, 1.0 / desc.control.rate_hz, t_next):
                 wh = w.wheels()
