@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.app_config import CoreConfig
-from core.app_report import Measured, body_message, cycle_message, drive_state
-from core.controller import LeadController
+from core.app_report import CycleSnapshot, Measured, body_message, cycle_message, drive_state
+from core.controller import Command, LeadController
 from core.cycle import CycleGate
 from core.drivers import kinect
 from core.drivers.cia402 import state_name
@@ -31,7 +31,7 @@ from core.drivers.kinect import KinectDriver, KinectError
 from core.drivers.mti import ImuSample, MtiDriver
 from core.drivers.serialport import open_port
 from core.drivers.stargazer import StarGazerDriver, StarGazerFix
-from core.drives import DifferentialDrives
+from core.drives import DifferentialDrives, DriveStatus
 from core.ekf import HandEkf
 from core.fusion import HandFusion
 from core.outputs import Output, OutputRules, Skeleton
@@ -374,7 +374,21 @@ class CoreApp:
             self.controller.halt()
         cpu = time.thread_time() - cpu0
         self.measured.record(cpu)
-        self.telemetry.publish(CYCLE, t, cycle_message(self, hand, skel, out, cmd, status, trims_ok, cpu))
+        snap = self._snapshot(hand, skel, out, cmd, status, trims_ok, cpu)
+        self.telemetry.publish(CYCLE, t, cycle_message(snap))
+
+    def _snapshot(self, hand: Any, skel: Skeleton | None, out: Output, cmd: Command, status: DriveStatus,
+                  trims: list[bool], cpu: float) -> CycleSnapshot:
+        """The cycle's telemetry's view of the app (core.app_report)."""
+        ekf, lt = self.fusion.ekf, self.latest
+        speeds = self.drives.geometry.wheel_speeds(cmd.v, cmd.omega) if self.drives else (0.0, 0.0)
+        return CycleSnapshot(
+            k=self.measured.cycles - 1, hand=hand, skeleton=skel, out=out, cmd=cmd, status=status,
+            trims=trims, cpu=cpu, ekf_x=ekf.x, ekf_p_diag=ekf.P.diagonal(), health=self.fusion.health,
+            started=self.rules.started, wheel_speeds=speeds, body=lt.body, body_t=lt.body_t, fix=lt.fix,
+            scan=lt.scan, incomplete_linkage=lt.incomplete_linkage, streams=self.streams,
+            offsets=self.time.offsets, counters={n: self.readers[n].counters() for n in self.streams},
+            telemetry_dropped=self.telemetry.dropped)
 
     def run(self) -> None:
         """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost

@@ -6,17 +6,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
+
+import numpy as np
 
 from core.controller import Command
 from core.drivers.hokuyo import LaserScan
+from core.drivers.stargazer import StarGazerFix
 from core.drives import DriveStatus
+from core.fusion import Health
 from core.outputs import Output, Skeleton
 from core.upper_body import UpperBody
-
-if TYPE_CHECKING:
-    from core.app import CoreApp
 
 
 @dataclass
@@ -66,32 +68,68 @@ def body_message(body: UpperBody, t: float) -> dict[str, Any]:
             "right_shoulder": body.right_shoulder, "torso": body.torso, "head": body.head}
 
 
-def cycle_message(app: CoreApp, hand: Any, skel: Skeleton | None, out: Output, cmd: Command,
-                  status: DriveStatus, trims: list[bool], cpu: float) -> dict[str, Any]:
-    ekf, lt, fusion = app.fusion.ekf, app.latest, app.fusion
-    body = lt.body
-    g = out.geometry
-    left, right = app.drives.geometry.wheel_speeds(cmd.v, cmd.omega) if app.drives else (0.0, 0.0)
+class StreamView(Protocol):
+    """A stream's state as the telemetry reports it."""
+
+    lost: bool
+    samples: int
+    newest: float
+    errors: int
+    last_error: str
+
+
+@dataclass(frozen=True)
+class CycleSnapshot:
+    """What one cycle's telemetry reports: the core's state at the end of cycle k, taken by the app."""
+
+    k: int
+    hand: Any  # the hand's position, or None
+    skeleton: Skeleton | None  # the skeleton the cycle used
+    out: Output
+    cmd: Command
+    status: DriveStatus
+    trims: list[bool]
+    cpu: float  # s of the main thread's CPU
+    ekf_x: np.ndarray
+    ekf_p_diag: np.ndarray
+    health: Health
+    started: bool
+    wheel_speeds: tuple[float, float]  # the command's, rad/s (left, right)
+    body: UpperBody | None
+    body_t: float
+    fix: StarGazerFix | None
+    scan: LaserScan | None
+    incomplete_linkage: int
+    streams: Mapping[str, StreamView]
+    offsets: Mapping[str, float]
+    counters: Mapping[str, dict[str, Any]]
+    telemetry_dropped: int
+
+
+def cycle_message(s: CycleSnapshot) -> dict[str, Any]:
+    out, cmd, body, g = s.out, s.cmd, s.body, s.out.geometry
+    left, right = s.wheel_speeds
     return {
-        "k": app.measured.cycles - 1,
-        "hand": None if hand is None else {"position": hand, "mode": fusion.health.mode},
-        "ekf": {"x": ekf.x, "P_diag": ekf.P.diagonal(), "health": dataclasses.asdict(fusion.health)},
-        "skeleton": None if body is None else {**body_message(body, lt.body_t), "used": skel is not None},
+        "k": s.k,
+        "hand": None if s.hand is None else {"position": s.hand, "mode": s.health.mode},
+        "ekf": {"x": s.ekf_x, "P_diag": s.ekf_p_diag, "health": dataclasses.asdict(s.health)},
+        "skeleton": None if body is None else {**body_message(body, s.body_t),
+                                               "used": s.skeleton is not None},
         "geometry": None if g is None else {"d_sh": g.d_sh, "theta_e": g.theta_e, "theta_h": g.theta_h,
                                             "theta_v": g.theta_v},
         "outputs": {"o_s": out.o_s, "o_t": out.o_t, "o_d": out.o_d, "reason": out.reason.value,
-                    "started": app.rules.started, "trims": trims},
+                    "started": s.started, "trims": s.trims},
         "controller": {"p_e": cmd.p_e, "h_e": cmd.h_e, "hold": cmd.hold},
         "command": {"v": cmd.v, "omega": cmd.omega, "left_rad_s": left, "right_rad_s": right},
-        "drives": drive_state(status),
-        "pose": None if lt.fix is None else {"x": lt.fix.x, "y": lt.fix.y, "h_c": lt.fix.heading,
-                                             "landmark": lt.fix.landmark},
-        "laser": None if lt.scan is None else {"t": lt.scan.t, "nearest": _nearest(lt.scan)},
-        "streams": {n: {"lost": s.lost, "samples": s.samples, "newest": s.newest, "errors": s.errors,
-                        "last_error": s.last_error, "offset": app.time.offsets.get(n, 0.0),
-                        "counters": app.readers[n].counters()}
-                    for n, s in app.streams.items()},
-        "linkage_incomplete": lt.incomplete_linkage,
-        "telemetry_dropped": app.telemetry.dropped,
-        "cpu_ms": cpu * 1e3,
+        "drives": drive_state(s.status),
+        "pose": None if s.fix is None else {"x": s.fix.x, "y": s.fix.y, "h_c": s.fix.heading,
+                                            "landmark": s.fix.landmark},
+        "laser": None if s.scan is None else {"t": s.scan.t, "nearest": _nearest(s.scan)},
+        "streams": {n: {"lost": st.lost, "samples": st.samples, "newest": st.newest, "errors": st.errors,
+                        "last_error": st.last_error, "offset": s.offsets.get(n, 0.0),
+                        "counters": s.counters[n]}
+                    for n, st in s.streams.items()},
+        "linkage_incomplete": s.incomplete_linkage,
+        "telemetry_dropped": s.telemetry_dropped,
+        "cpu_ms": s.cpu * 1e3,
     }

@@ -13,12 +13,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil.delivery_sink import SinkSpec
+from hil.port import Port
 
 if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
     from hil.delivery_process import DeliveryProcess, Outlet
 
 
-class PtyPort:
+class PtyPort(Port):
     """One pty pair. `slave_path` is what a host opens as its serial port.
 
     The harness keeps its own handle on the slave open so the master never sees EIO while no host is
@@ -26,6 +27,7 @@ class PtyPort:
     """
 
     def __init__(self, link: str | Path | None = None) -> None:
+        super().__init__()
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave, termios.TCSANOW)
         attrs = termios.tcgetattr(self._slave)
@@ -34,7 +36,6 @@ class PtyPort:
         os.set_blocking(self.master, False)
         self.slave_path = os.ttyname(self._slave)
         self.link: Path | None = None
-        self.tx_dropped = 0  # bytes the device sent that no host read in time (overrun)
         self.outlet: Outlet | None = None  # real time: a delivery worker writes the output
         if link is not None:
             self.make_link(link)
@@ -93,9 +94,3 @@ class PtyPort:
         for fd in (self.master, self._slave):
             with contextlib.suppress(OSError):
                 os.close(fd)
-
-    def __enter__(self) -> PtyPort:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

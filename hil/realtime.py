@@ -9,27 +9,22 @@ import select
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Protocol
+from typing import Any
 
 import can
 
 from firmware_emulators.can_device import CanDevice, CanFrame
 from firmware_emulators.serial_device import SerialDevice
 from hil.delivery import LEAD
-from hil.delivery_process import DeliveryProcess, Outlet
+from hil.delivery_process import DeliveryProcess
+from hil.port import Port
 
 MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
 
 
-class ByteTransport(Protocol):
-    def fileno(self) -> int: ...
-    def read(self, limit: int = 65536) -> bytes: ...
-    def deliver_by(self, worker: DeliveryProcess) -> Outlet: ...
-
-
 def run_serial_realtime(
     device: SerialDevice[Any],
-    transport: ByteTransport,
+    transport: Port,
     truth: Callable[[float], Any],
     stop: threading.Event,
     *,

@@ -19,9 +19,12 @@ from pathlib import Path
 from typing import Any
 
 from hil.devices import DEVICES
+from hil.devices.base import Build
+from hil.recorder import Records
 from hil.recording import Frame, Recording
 from hil.rig import Rig, Scenario
 from hil.rigfile import RigSpec
+from hil.truth_cache import TruthCache
 from pybullet_world.policy import ScriptedPolicy
 from pybullet_world.world import PHYSICS_HZ
 
@@ -38,9 +41,6 @@ class ReplayWorld:
 
     hold = step
 
-    def scene(self) -> None:
-        return None
-
     def close(self) -> None:
         return None
 
@@ -48,35 +48,27 @@ class ReplayWorld:
 REPLAY = Scenario("replay", lambda spec: ScriptedPolicy([]), lambda t: (0.0, 0.0))
 
 
-class ReplayRig(Rig):
-    def __init__(self, spec: RigSpec, recording: Recording, workdir: Path, mcap: Path) -> None:
-        self.recording = recording
-        super().__init__(spec, REPLAY, workdir, mcap)
+class ReplayStage:
+    """What a replay runs: the stand-in world and each device's recorded side on a fresh port."""
 
-    def _make_world(self) -> Any:
-        return ReplayWorld()
+    def __init__(self, spec: RigSpec, recording: Recording) -> None:
+        self.spec, self.recording = spec, recording
+        self.world = ReplayWorld()
 
-    def _warm_up(self) -> None:
+    def warm_up(self) -> None:
         """No world to cast rays in and no sensing: nothing to compile."""
 
-    def _build(self) -> None:
-        b = self._builder()
-        try:
-            for name, device in DEVICES.items():
-                device.replay(b, self.spec.devices[name], self.recording)
-        finally:
-            self._take(b)
-        self._start_bus()
+    def build(self, b: Build) -> None:
+        for name, device in DEVICES.items():
+            device.replay(b, self.spec.devices[name], self.recording)
 
-    def event(self, t: float) -> int:
-        """As the recorded rig: the serial devices, and at each world step the drives' frames."""
-        physics = t >= self.world.t + self.world.dt - 1e-12
-        if physics:
-            self.world.step()
-        written = self.serial_step(t)
-        if physics:
-            self.can_step(t)
-        return written
+    def record_truth(self, t: float, truth: TruthCache, recorder: Records) -> None:
+        """The recording has the world's truth; the replay adds none."""
+
+
+def replay_rig(spec: RigSpec, recording: Recording, workdir: Path, mcap: Path) -> Rig:
+    """A lockstep rig that plays `recording` back (attach a core, then `run`)."""
+    return Rig(spec, REPLAY, workdir, mcap, lambda desc: ReplayStage(spec, recording))
 
 
 @dataclass(frozen=True)

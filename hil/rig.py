@@ -19,17 +19,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from core import description
-from core.rotations import matrix_to_quat
+from core.description import RobotDescription
 from hil.bus_listener import BusListener
 from hil.canhub import CanHub, bus_config
 from hil.clock import LockstepClock, RealtimeClock
+from hil.core_gate import CoreGate
 from hil.core_process import CoreProcess
-from hil.cycle_wait import CycleWait
 from hil.delivery_process import DeliveryProcess
-from hil.devices import DEVICES
 from hil.devices.base import Build, Bus
 from hil.devices.link import SerialLink, on_time
 from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
@@ -37,11 +34,11 @@ from hil.profile import Profile
 from hil.recorder_process import RecorderProcess
 from hil.rigfile import RigSpec
 from hil.scripted_master import Command
-from hil.startup import StartUp, StartUpError, wait_idle
+from hil.startup import CoreSide, StartUp, StartUpError
 from hil.telemetry_sink import TelemetrySink
 from hil.truth_cache import TruthCache
+from hil.world_stage import Stage, WorldStage
 from pybullet_world.policy import UserPolicy
-from pybullet_world.world import World
 
 START_HOLD = 0.2  # s a button press lasts
 TELEMETRY_POLL = 0.001  # s of wall time between looks at the core's telemetry socket (see run)
@@ -70,7 +67,10 @@ class RunReport:
 
 
 class Rig:
-    def __init__(self, spec: RigSpec, scenario: Scenario, workdir: Path, mcap: Path) -> None:
+    def __init__(self, spec: RigSpec, scenario: Scenario, workdir: Path, mcap: Path,
+                 stage: Callable[[RobotDescription], Stage] | None = None) -> None:
+        """`stage`: what the rig runs, made from the robot's description (default: the scenario's world,
+        hil.world_stage; a replay's: hil.replay)."""
         self.spec, self.scenario, self.workdir = spec, scenario, workdir
         self.desc = description.load()
         self.profile = Profile()
@@ -82,30 +82,28 @@ class Rig:
         self.mcap = mcap
         self.recorder = RecorderProcess(mcap, chunk_size=spec.chunk_size, profile=self.profile)
         self._begun = False  # the scenario has begun (after the core's start-up)
-        self._warm = False  # numba's kernels loaded (see _warm_up)
+        self._warm = False  # numba's kernels loaded (see Stage.warm_up)
         self._frozen = False  # real time: the heap moved out of the collector's reach (see run)
-        self.world = self._make_world()
+        self.stage = (WorldStage(self.desc, spec, scenario.policy(spec)) if stage is None
+                      else stage(self.desc))
+        self.world = self.stage.world
         self.truth = TruthCache(self.world, self.profile, self.recorder)
-        self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
         self.links: list[SerialLink] = []
         self.where: dict[str, Any] = {}  # device -> what the core opens (emulated devices)
         self.bus: Bus | None = None  # the emulated devices' CAN bus
         self.hub: CanHub | None = None  # its hub
-        self.cycle_wait: CycleWait | None = None
+        self.gate: CoreGate | None = None  # lockstep with the core: the rig's waits for it
         self.listener: BusListener | None = None  # a real bus, recorded
         self.deliveries: list[DeliveryProcess] = []  # real time: the delivery workers
         self.stopping = False  # set (e.g. by a signal handler) to end the run at the next event
         self._next_truth = 0.0  # world truth is recorded at the control rate
-        self._next_cycle = 1  # the next control cycle the core must answer (core wait)
-        self._first_cycle = self.period  # T_1 = its boundary; with the core attached, from `cycling`
         self.core: CoreProcess | None = None
         self._start_core: Callable[[], CoreProcess] | None = None
         self.origin = 0.0  # world time from which a run's duration counts (see run)
-        self._frame_gate = False  # lockstep with the core: a Kinect frame waits for the last one's body
         self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
         self._last_port_poll = -math.inf
-        self.frame_gate_timeouts = 0
         self.startup: StartUp | None = None
+        self._side: CoreSide | None = None  # the core's side, as start-up sees it (with `stagger`)
         self.core_exit: int | None = None
         self.telemetry = (TelemetrySink(workdir / "telemetry.sock", self.recorder) if spec.core else None)
         try:
@@ -123,10 +121,6 @@ class Rig:
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
 
     # -- building ---------------------------------------------------------------------------------------
-    def _make_world(self) -> Any:
-        return World(self.desc, floor=self.spec.floor, seed=self.spec.seed,
-                     policy=self.scenario.policy(self.spec))
-
     def _builder(self) -> Build:
         spec = self.spec
         return Build(self.workdir, spec.seed, self.desc, self.recorder, self.clock.now, self.period,
@@ -136,12 +130,7 @@ class Rig:
     def _build(self) -> None:
         b = self._builder()
         try:
-            for name, device in DEVICES.items():
-                d = self.spec.devices[name]
-                if d.emulated:
-                    device.build(b, d)
-                else:
-                    device.build_real(b, d)
+            self.stage.build(b)
         finally:
             self._take(b)
         self._start_bus()
@@ -158,12 +147,10 @@ class Rig:
 
     def _core_wait(self) -> None:
         """Lockstep with the core: it is the master, and its frames wait for their cycle's boundary."""
-        if not self.spec.wait_for_core:
-            return
-        assert self.bus is not None and self.hub is not None
-        self.cycle_wait = CycleWait(self.bus.nodes)
-        self.hub.arrival_observers.append(self.cycle_wait.arrived)
-        self.hub.hold = True
+        if self.spec.wait_for_core:
+            assert self.bus is not None and self.hub is not None
+            self.gate = CoreGate(self.hub, self.bus.nodes, self.period, self.spec.cycle_lag,
+                                 self.spec.core_timeout, self.telemetry, self.profile)
 
     @property
     def period(self) -> float:
@@ -205,7 +192,7 @@ class Rig:
         if physics:
             self.can_step(t)
             if t >= self._next_truth - 1e-9:
-                self._record_truth(t)
+                self.stage.record_truth(t, self.truth, self.recorder)
                 self._next_truth += self.period
         return written
 
@@ -217,7 +204,8 @@ class Rig:
         waits at each of the core's cycle boundaries for its answer."""
         clock, prof = self.clock, self.profile
         if not self._warm:
-            self._warm_up()
+            self._warm = True
+            self.stage.warm_up()
         if clock.realtime and not self._frozen:
             # a full collection scans the whole heap (world, emulators): 35 ms once made the loop fall 42 ms
             # behind. Frozen, what exists now is never scanned again; what the run allocates still is.
@@ -234,19 +222,22 @@ class Rig:
                 "rig_slice_ms": None if (rs := get_slice()) is None else rs * 1e3,
                 "core_slice_ms": None if core_slice is None else core_slice * 1e3})
             self.origin = self.spec.core_start_at
-        if self.core is not None and self.cycle_wait is not None and self.startup is None:
-            self.startup = StartUp(self, self.spec.core_startup_timeout)
-            r = self.startup.run()
+        if self.core is not None and self.gate is not None and self.startup is None:
+            assert self.telemetry is not None
+            self._side = CoreSide(self.core, self.telemetry, self.links, self.hub)
+            self.startup = StartUp(self, self._side, self.clock, self.spec.core_startup_timeout)
+            self.stagger = True
+            try:
+                r = self.startup.run()
+            finally:
+                self.stagger = False
             self.recorder.json("/rig/startup", r.t, self.startup.record())
-            self._first_cycle = self.origin = r.first_cycle
-            self.cycle_wait.restart()
-            self._frame_gate = True  # see serial_step
-            for link in self.links:
-                link.forget_awaited()  # start-up's frames were taken before `cycling` (StartUp)
+            self.origin = r.first_cycle
+            self.gate.cycling(r.first_cycle, self.links)
         length = self.spec.duration if duration is None else duration
         end = self.origin + length
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
-        starting = self.core is not None and self.cycle_wait is None and self.startup is None
+        starting = self.core is not None and self.gate is None and self.startup is None
         if starting:
             end, deadline = math.inf, time.monotonic() + self.spec.core_startup_timeout
         self._begun = not starting
@@ -263,9 +254,7 @@ class Rig:
                 elif not self.core.running() or time.monotonic() > deadline:
                     raise StartUpError(f"the core did not start cycling (exit status "
                                        f"{self.core.proc.poll()}):\n{self.core.tail()}")
-            t_cycle = self._first_cycle + (self._next_cycle - 1) * self.period + self.spec.cycle_lag
-            if self.cycle_wait is None:
-                t_cycle = math.inf
+            t_cycle = math.inf if self.gate is None else self.gate.boundary()
             t = min(self.next_event_time(), t_cycle)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
@@ -273,15 +262,8 @@ class Rig:
                 clock.advance(t)
             if (late := clock.lateness()) > report.max_lateness:
                 report.max_lateness, report.max_lateness_at = late, t - self.origin
-            if t == t_cycle and self.cycle_wait is not None:
-                # The core answers cycle k with its SYNC and RPDOs once its inputs are complete up to T_k,
-                # which they are, whatever the streams' phases, by T_k + cycle_lag; the hub held them
-                # (and whatever the core sent before them), and they go on the wire now, at that time.
-                with prof.part("core wait"):
-                    self.cycle_wait.wait(self._next_cycle, self.spec.core_timeout)
-                assert self.hub is not None
-                self.hub.release(self.cycle_wait.end(self._next_cycle))
-                self._next_cycle += 1
+            if self.gate is not None and t == t_cycle:
+                self.gate.answer()
                 continue
             self.event(t)
             # the core's datagrams wait in a queue of net.unix.max_dgram_qlen (10): a look each
@@ -294,28 +276,17 @@ class Rig:
             d.flush()  # every emission up to the end is on its port, at its time
         report.duration = self.world.t
         report.bytes_out = {link.name: link.bytes_out for link in self.links}
-        report.tx_dropped = {link.name: int(getattr(link.port, "tx_dropped", 0)) for link in self.links}
-        if self.cycle_wait is not None:
-            report.cycles_waited = self._next_cycle - 1
-            report.core_timeouts = list(self.cycle_wait.timeouts)
-            self.recorder.json("/rig/core_wait", self.world.t, {
-                "cycles": report.cycles_waited, "timeouts": report.core_timeouts,
-                "frame_gate_timeouts": self.frame_gate_timeouts})
+        report.tx_dropped = {link.name: link.port.tx_dropped for link in self.links}
+        if self.gate is not None:
+            record = self.gate.record()
+            report.cycles_waited, report.core_timeouts = record["cycles"], record["timeouts"]
+            self.recorder.json("/rig/core_wait", self.world.t, record)
         return report
 
     def _start_held(self) -> bool:
         """The handle's start button, as the scenario's user presses it (only once the run has begun)."""
         p = self.scenario.start_press
         return p is not None and self._begun and 0.0 <= self.world.t - (self.origin + p) < START_HOLD
-
-    def _warm_up(self) -> None:
-        """Compile (or load from numba's cache) the ray casting and the Kinect's sensing kernels before
-        the first run and the core's start: compiled at their first use, inside its start-up in a fresh
-        checkout, they held the rig for seconds while the core's reply timeouts ran out, and in real time
-        the first frame (33 ms) made the loop late. Draws from no device's generator."""
-        self._warm = True
-        for device in DEVICES.values():
-            device.warm_up(self.world)
 
     def _power_on(self, until: float) -> None:
         """The devices' time before the core starts: they boot, stream, fill their buffers."""
@@ -337,14 +308,8 @@ class Rig:
         for i, link in enumerate(self.links):
             if not (poll or link.due(t)):
                 continue  # nothing for it now (most events are another device's)
-            # A frame written before the core has taken the link's last (OpenNI2 keeps only a stream's
-            # newest) would replace it in some runs and not in others. The core publishes each frame's
-            # body (/core/body) as it takes it.
-            if self._frame_gate and link.due(t) and (awaited := link.awaited()) is not None:
-                assert self.telemetry is not None
-                with self.profile.part("core wait"):
-                    if not self.telemetry.wait_frame(awaited, self.spec.core_timeout):
-                        self.frame_gate_timeouts += 1
+            if self.gate is not None:
+                self.gate.before_write(link, t)
             with self.profile.part(link.part):
                 if poll:
                     link.poll(t)
@@ -357,7 +322,8 @@ class Rig:
             if self.stagger and last is not None and last != i:
                 # start-up: the core takes each device's bytes before the next device's, so the order
                 # in which it sees each stream's first sample (its clock offset) is the same every run
-                wait_idle(self, self.spec.core_timeout)
+                assert self._side is not None
+                self._side.wait_idle(self.spec.core_timeout)
             with self.profile.part(self.links[i].part):
                 self.links[i].write(e, t)
             last = i
@@ -370,24 +336,6 @@ class Rig:
             return
         with self.profile.part("hub"):
             self.bus.step(t)
-
-    def _record_truth(self, t: float) -> None:
-        w, rec = self.world, self.recorder
-        pose = self.truth.get("pose", w.pose)
-        imu = self.truth.get("imu", w.imu)
-        qr = matrix_to_quat([float(v) for v in np.asarray(pose.rotation).ravel()])
-        xyzw = (qr[1], qr[2], qr[3], qr[0])
-        rec.transform(t, "world", "robot", pose.position, xyzw)
-        rec.pose(t, "/truth/robot", "world", pose.position, xyzw)
-        joints = self.truth.get("joints", w.joints)
-        wheels = self.truth.get("wheels", w.wheels)
-        rec.json("/truth/state", t, {
-            "theta": [float(v) for v in joints.theta],
-            "imu": {"specific_force": [float(v) for v in imu.specific_force],
-                    "angular_rate": [float(v) for v in imu.angular_rate]},
-            "wheels": {side: {"angle": s.angle, "speed": s.speed, "torque": s.torque, "load": s.load}
-                       for side, s in (("left", wheels.left), ("right", wheels.right))},
-            "robot": {"x": pose.x, "y": pose.y, "yaw": pose.yaw}})
 
     # -- teardown ---------------------------------------------------------------------------------------
     def close(self) -> None:

@@ -16,13 +16,16 @@ start-up is recorded on /rig/startup (how often time stood still, how many event
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
+from hil.canhub import CanHub
+from hil.clock import LockstepClock
+from hil.core_process import CoreProcess
+from hil.devices.link import SerialLink
 from hil.process_idle import Snapshot, snapshot
-
-if TYPE_CHECKING:
-    from hil.rig import Rig
+from hil.telemetry_sink import TelemetrySink
 
 CONFIRM = 0.001  # s the core must be seen waiting, with nothing new, before time runs (the hub's thread
 # and the kernel's pty buffers pass on what it sent a moment later)
@@ -43,9 +46,55 @@ class StartUpReport:
     landing_timeouts: int = 0  # writes whose arrival was not seen within LANDING_MAX (assumed landed)
 
 
+class Stepper(Protocol):
+    """How start-up runs the rig's time: the rig's own steps (hil.rig)."""
+
+    def serial_step(self, t: float) -> int: ...
+    def can_step(self, t: float) -> None: ...
+    def next_event_time(self) -> float: ...
+    def event(self, t: float) -> int: ...
+
+
+@dataclass(frozen=True)
+class CoreSide:
+    """What start-up looks at and answers: the core's process and telemetry, the rig's ports and bus."""
+
+    core: CoreProcess
+    telemetry: TelemetrySink
+    links: Sequence[SerialLink]
+    hub: CanHub | None
+
+    def unread(self) -> int:
+        """Bytes the rig wrote to the core's ports that it has not read yet."""
+        return sum(link.port.unread() for link in self.links)
+
+    def wait_idle(self, timeout: float) -> bool:
+        """After a write (the rig's `stagger`), see its bytes arrive (unread, or the core woken; at most
+        LANDING_MAX s), then wait until the core has taken everything written to it and all its threads
+        have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first."""
+        pid, hub = self.core.proc.pid, self.hub
+        deadline = time.monotonic() + timeout
+        last, since = snapshot(pid), time.monotonic()
+        until = since + LANDING_MAX
+        while time.monotonic() < until:  # just written: first see it arrive, as StartUp does
+            snap = snapshot(pid)
+            if not snap.asleep or snap.sleeps != last.sleeps or self.unread() > 0:
+                break
+            time.sleep(0.0001)
+        while (now := time.monotonic()) < deadline:
+            snap = snapshot(pid)
+            if (not snap.asleep or snap.sleeps != last.sleeps or self.unread()
+                    or (hub is not None and hub.unread())):
+                last, since = snap, now
+            elif now - since >= CONFIRM:
+                return True
+            time.sleep(0.0002)
+        return False
+
+
 class StartUp:
-    def __init__(self, rig: Rig, timeout: float) -> None:
-        self.rig, self.timeout = rig, timeout
+    def __init__(self, rig: Stepper, side: CoreSide, clock: LockstepClock, timeout: float) -> None:
+        self.rig, self.side, self.clock, self.timeout = rig, side, clock, timeout
         self.report = StartUpReport()
         self._last_activity = -1.0  # wall time of the core's last byte or frame (never: < 0)
         self._last_write = 0.0
@@ -56,18 +105,18 @@ class StartUp:
     # -- what the core does ----------------------------------------------------------------------------
     def _serve(self, t: float) -> bool:
         """Answer whatever the core sent, at time t; True if it had sent something."""
-        rig = self.rig
+        rig, hub = self.rig, self.side.hub
         active = False
-        for link in rig.links:
+        for link in self.side.links:
             before = len(link.rx)
             link.poll(t)
             active |= len(link.rx) > before
         if active:
             self._written(rig.serial_step(t))
-        if rig.hub is not None and rig.hub.release():
+        if hub is not None and hub.release():
             active = True
             rig.can_step(t)
-        if rig.hub is not None and rig.hub.last_arrival > self._last_activity:
+        if hub is not None and hub.last_arrival > self._last_activity:
             active = True
         if active:
             self._last_activity = time.monotonic()
@@ -84,7 +133,7 @@ class StartUp:
         later (a kernel worker): until they have been seen unread, or the core seen awake (or woken
         since: its sleep count), after the last write, "nothing unread" may mean "not there yet";
         LANDING_MAX bounds that wait (counted)."""
-        left = unread(self.rig)
+        left = self.side.unread()
         if not self._landed:
             if left or not snap.asleep or snap.sleeps != self._sleeps_at_write:
                 self._landed = True
@@ -93,36 +142,27 @@ class StartUp:
                 self.report.landing_timeouts += 1
             else:
                 return False
-        return left == 0 and (self.rig.hub is None or self.rig.hub.unread() == 0)
+        return left == 0 and (self.side.hub is None or self.side.hub.unread() == 0)
 
     # -- the loop --------------------------------------------------------------------------------------
     def run(self) -> StartUpReport:
-        rig = self.rig
-        assert rig.core is not None and rig.telemetry is not None
+        rig, clock = self.rig, self.clock
+        core, telemetry, hub = self.side.core, self.side.telemetry, self.side.hub
         wall0 = time.monotonic()
         deadline = wall0 + self.timeout
-        rig.stagger = True
-        try:
-            return self._run(wall0, deadline)
-        finally:
-            rig.stagger = False
-
-    def _run(self, wall0: float, deadline: float) -> StartUpReport:
-        rig = self.rig
-        assert rig.core is not None and rig.telemetry is not None
         held = False
         waiting_since: float | None = None  # wall time since which the core has been seen waiting
-        while (cycling := rig.telemetry.cycling()) is None:
-            rig.telemetry.poll()
-            if not rig.core.running():
+        while (cycling := telemetry.cycling()) is None:
+            telemetry.poll()
+            if not core.running():
                 raise StartUpError(f"the core ended during its start-up (exit status "
-                                   f"{rig.core.proc.returncode}):\n{rig.core.tail()}")
+                                   f"{core.proc.returncode}):\n{core.tail()}")
             now = time.monotonic()
             if now > deadline:
                 raise StartUpError(f"the core did not start cycling within {self.timeout} s; it said:\n"
-                                   f"{rig.core.tail()}")
-            t = rig.clock.now()
-            before, self._snap = self._snap, snapshot(rig.core.proc.pid)
+                                   f"{core.tail()}")
+            t = clock.now()
+            before, self._snap = self._snap, snapshot(core.proc.pid)
             if self._snap.sleeps != before.sleeps:
                 waiting_since = None  # it did something since the last look
             if self._serve(t):
@@ -140,20 +180,20 @@ class StartUp:
             if held:
                 self.report.holds += 1
                 held = False
-            wire = rig.hub.next_local_delivery(t) if rig.hub is not None else None
+            wire = hub.next_local_delivery(t) if hub is not None else None
             if wire is not None:  # frames on the wire to the drives arrive at their end
                 self._step(wire, can_only=True)
             else:
                 self._step(rig.next_event_time(), can_only=False)
             waiting_since = None
-        self.report.t = rig.clock.now()
+        self.report.t = clock.now()
         self.report.wall = time.monotonic() - wall0
         self.report.first_cycle = float(cycling["first"])
         return self.report
 
     def _step(self, t: float, *, can_only: bool) -> None:
         rig = self.rig
-        rig.clock.advance(t)
+        self.clock.advance(t)
         self.report.events += 1
         if can_only:
             rig.can_step(t)
@@ -164,33 +204,4 @@ class StartUp:
         r = self.report
         return {"t": r.t, "wall_s": r.wall, "holds": r.holds, "events": r.events,
                 "first_cycle": r.first_cycle, "landing_timeouts": r.landing_timeouts, "confirm_s": CONFIRM}
-
-
-def unread(rig: Rig) -> int:
-    """Bytes the rig wrote to the core's ports that it has not read yet (ports that can tell)."""
-    return sum(int(getattr(link.port, "unread", lambda: 0)()) for link in rig.links)
-
-
-def wait_idle(rig: Rig, timeout: float) -> bool:
-    """Start-up (the rig's `stagger`): after a write, see its bytes arrive (unread, or the core woken; at
-    most LANDING_MAX s), then wait until the core has taken everything written to it and all its threads
-    have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first."""
-    assert rig.core is not None
-    pid, hub = rig.core.proc.pid, rig.hub
-    deadline = time.monotonic() + timeout
-    last, since = snapshot(pid), time.monotonic()
-    until = since + LANDING_MAX
-    while time.monotonic() < until:  # just written: first see it arrive, as StartUp does
-        snap = snapshot(pid)
-        if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) > 0:
-            break
-        time.sleep(0.0001)
-    while (now := time.monotonic()) < deadline:
-        snap = snapshot(pid)
-        if not snap.asleep or snap.sleeps != last.sleeps or unread(rig) or (hub is not None and hub.unread()):
-            last, since = snap, now
-        elif now - since >= CONFIRM:
-            return True
-        time.sleep(0.0002)
-    return False
 

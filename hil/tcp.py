@@ -14,6 +14,7 @@ import termios
 from typing import TYPE_CHECKING
 
 from hil.delivery_sink import SinkSpec
+from hil.port import Port
 
 if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
     from hil.delivery_process import DeliveryProcess, Outlet
@@ -21,7 +22,7 @@ if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 
 
-class TcpPort:
+class TcpPort(Port):
     """A listening socket; `fileno()` is the connected host's socket, or the listener while none is.
 
     Bytes written while no host is connected are lost and counted (`tx_dropped`), as from a sensor
@@ -30,12 +31,12 @@ class TcpPort:
 
     def __init__(self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, *,
                  max_pending: int = 1 << 20) -> None:
+        super().__init__()
         self._listener = socket.create_server((host, port), backlog=1)
         self._listener.setblocking(False)
         self._client: socket.socket | None = None
         self._pending = bytearray()
         self.max_pending = max_pending
-        self.tx_dropped = 0
         self.connections = 0
         self.outlet: Outlet | None = None  # real time: a delivery worker writes to the host
 
@@ -136,9 +137,3 @@ class TcpPort:
             self.outlet.close()
         with contextlib.suppress(OSError):
             self._listener.close()
-
-    def __enter__(self) -> TcpPort:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -17,13 +17,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil.delivery_sink import SinkSpec
+from hil.port import Port
 
 if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
     from hil.delivery_process import DeliveryProcess, Outlet
 
 
-class UnixSocketServer:
+class UnixSocketServer(Port):
     def __init__(self, path: str | Path, *, send_timeout: float = 1.0) -> None:
+        super().__init__()
         self.path = Path(path)
         with contextlib.suppress(FileNotFoundError):
             self.path.unlink()
@@ -37,7 +39,6 @@ class UnixSocketServer:
         self._poll = select.poll()
         self._poll.register(self._listener, select.POLLIN)
         self._send_timeout = send_timeout
-        self.tx_dropped = 0  # bytes written while no host was connected, or that a host did not take
         self.connections = 0
         self.outlet: Outlet | None = None  # real time: a delivery worker writes to the host
 
@@ -131,9 +132,3 @@ class UnixSocketServer:
         self._listener.close()
         with contextlib.suppress(FileNotFoundError):
             os.unlink(self.path)
-
-    def __enter__(self) -> UnixSocketServer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

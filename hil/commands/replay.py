@@ -14,7 +14,7 @@ from core.config import ConfigError
 from hil import recording, rigfile
 from hil.core_config import core_env, write_core_config
 from hil.core_process import CoreProcess
-from hil.replay import ReplayRig, compare
+from hil.replay import compare, replay_rig
 from hil.startup import StartUpError
 
 
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     # the recorded run's length from its first cycle: the replay goes as far (its last answer included)
     duration = rec.cycles[-1]["t"] - rec.cycles[0]["t"] + spec.cycle_lag + 1.0 / 50
     with tempfile.TemporaryDirectory(prefix="lead-hil-replay-") as work, \
-            ReplayRig(spec, rec, Path(work), mcap) as rig:
+            replay_rig(spec, rec, Path(work), mcap) as rig:
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
         env = core_env(rig)
         log = mcap.with_suffix(".core.log")

@@ -11,19 +11,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar
 
 from firmware_emulators.serial_device import Emission, SerialDevice
 from hil.clock import RealtimeClock
 from hil.delivery_process import DeliveryProcess, Outlet
+from hil.port import Port
 from hil.recorder import Records
-
-
-class Transport(Protocol):
-    def read(self, limit: int = 65536) -> bytes: ...
-    def write(self, data: bytes) -> int: ...
-    def deliver_by(self, worker: DeliveryProcess) -> Outlet: ...
-    def close(self) -> None: ...
 
 
 @dataclass
@@ -36,7 +30,7 @@ class SerialLink:
 
     name: str
     device: SerialDevice[Any]
-    port: Transport
+    port: Port
     truth: Callable[[], Any]  # the device's truth now, from the world (held since the last physics step)
     recorder: Records
     where: str  # what the core opens: a pty path, socket://host:port, a socket path

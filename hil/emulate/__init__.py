@@ -12,12 +12,13 @@ from pathlib import Path
 from typing import Any
 
 from firmware_emulators.serial_device import SerialDevice
+from hil.port import Port
 from hil.pty import PtyPort
-from hil.realtime import ByteTransport, run_serial_realtime
+from hil.realtime import run_serial_realtime
 from hil.tcp import TcpPort
 
 
-def _serve(device: SerialDevice[Any], truth: Callable[[float], Any], port: ByteTransport, where: str,
+def _serve(device: SerialDevice[Any], truth: Callable[[float], Any], port: Port, where: str,
            name: str) -> int:
     """Run `device` on `port` until SIGINT/SIGTERM, after printing where a host should connect."""
     stop = threading.Event()
@@ -25,7 +26,7 @@ def _serve(device: SerialDevice[Any], truth: Callable[[float], Any], port: ByteT
         signal.signal(sig, lambda *_: stop.set())
     print(f"{name} emulator on {where}", flush=True)
     run_serial_realtime(device, port, truth, stop)
-    dropped: int = getattr(port, "tx_dropped", 0)
+    dropped = port.tx_dropped
     if dropped:
         print(f"{name}: {dropped} bytes were not read by any host", file=sys.stderr)
     return 0

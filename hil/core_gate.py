@@ -1,0 +1,70 @@
+"""The lockstep rig's gate on the core (docs/rig.md, "The core in the loop"): the hub holds the core's
+frames, and at each cycle boundary T_k + cycle_lag the rig waits until the core has answered cycle k
+(`CycleWait`) and releases them onto the bus then; once the core cycles, a Kinect frame waits until the
+core has taken the link's last one (its /core/body message). Both waits time out, counted."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from hil.canhub import CanHub
+from hil.cycle_wait import CycleWait
+from hil.devices.link import SerialLink
+from hil.profile import Profile
+from hil.telemetry_sink import TelemetrySink
+
+PART = "core wait"  # the waits' name in the rig's profile
+
+
+class CoreGate:
+    def __init__(self, hub: CanHub, nodes: tuple[int, ...], period: float, lag: float, timeout: float,
+                 telemetry: TelemetrySink | None, profile: Profile) -> None:
+        self.hub, self.period, self.lag, self.timeout, self.telemetry = hub, period, lag, timeout, telemetry
+        self.profile = profile
+        self.cycles = CycleWait(nodes)
+        hub.arrival_observers.append(self.cycles.arrived)
+        hub.hold = True
+        self.first_cycle = period  # T_1 = its boundary; with the core attached, from `cycling`
+        self.next_cycle = 1  # the next control cycle the core must answer
+        self.frames = False  # the frame gate: on once the core cycles
+        self.frame_timeouts = 0
+
+    def cycling(self, first_cycle: float, links: Sequence[SerialLink]) -> None:
+        """The core's start-up is over: its cycles count from `first_cycle`, its frames are gated."""
+        self.first_cycle = first_cycle
+        self.cycles.restart()
+        self.frames = True
+        for link in links:
+            link.forget_awaited()  # start-up's frames were taken before `cycling` (hil.startup)
+
+    def boundary(self) -> float:
+        """When the rig waits for the next cycle's answer: T_k + cycle_lag."""
+        return self.first_cycle + (self.next_cycle - 1) * self.period + self.lag
+
+    def answer(self) -> None:
+        """The core answers cycle k with its SYNC and RPDOs once its inputs are complete up to T_k, which
+        they are, whatever the streams' phases, by T_k + cycle_lag; the hub held them (and whatever the
+        core sent before them), and they go on the wire now, at that time."""
+        with self.profile.part(PART):
+            self.cycles.wait(self.next_cycle, self.timeout)
+        self.hub.release(self.cycles.end(self.next_cycle))
+        self.next_cycle += 1
+
+    def before_write(self, link: SerialLink, t: float) -> None:
+        """A frame written before the core has taken the link's last (OpenNI2 keeps only a stream's
+        newest) would replace it in some runs and not in others. The core publishes each frame's body
+        (/core/body) as it takes it."""
+        if self.frames and link.due(t) and (awaited := link.awaited()) is not None:
+            assert self.telemetry is not None
+            with self.profile.part(PART):
+                if not self.telemetry.wait_frame(awaited, self.timeout):
+                    self.frame_timeouts += 1
+
+    @property
+    def answered(self) -> int:
+        return self.next_cycle - 1
+
+    def record(self) -> dict[str, Any]:
+        return {"cycles": self.answered, "timeouts": list(self.cycles.timeouts),
+                "frame_gate_timeouts": self.frame_timeouts}
