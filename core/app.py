@@ -36,8 +36,13 @@ from core.ekf import HandEkf
 from core.fusion import HandFusion
 from core.outputs import Output, OutputRules, Skeleton
 from core.readers import (
+    Crashed,
+    Failed,
+    Fatal,
     Reader,
+    Ready,
     Report,
+    Samples,
     encoder_reader,
     kinect_reader,
     laser_reader,
@@ -58,6 +63,10 @@ SKELETON_MAX_AGE = 0.2  # s of core time: an older skeleton is no skeleton (six 
 
 class StartupError(RuntimeError):
     """A device could not be opened or configured; the message names it."""
+
+
+class ReaderCrashed(RuntimeError):
+    """A reader thread raised what no device raises (its cause): for core.__main__'s last-resort handler."""
 
 
 def _vec(a: Any) -> tuple[float, float, float]:
@@ -194,12 +203,12 @@ class CoreApp:
                 r = self.reports.get(timeout=min(left, 0.1))
             except queue.Empty:
                 continue
-            if r.kind == "fatal":
-                raise StartupError(f"{r.stream}: {r.data}")
-            if r.kind == "ready":
+            if isinstance(r, Fatal):
+                raise StartupError(f"{r.stream}: {r.error}")
+            if isinstance(r, Ready):
                 waiting.discard(r.stream)
-                self.facts[r.stream] = r.data
-                self.event("device_ready", stream=r.stream, device=r.data)
+                self.facts[r.stream] = r.facts
+                self.event("device_ready", stream=r.stream, device=r.facts)
             self._handle(r, time.monotonic())  # wall clock: the master's port timeout only
         imu = self.facts.get("imu")
         if imu:
@@ -250,18 +259,20 @@ class CoreApp:
                 return
 
     def _handle(self, r: Report, now: float) -> None:
+        if isinstance(r, Crashed):
+            raise ReaderCrashed(f"{r.stream}'s reader: {type(r.error).__name__}: {r.error}") from r.error
         s = self.streams[r.stream]
-        if r.kind == "error":
+        if isinstance(r, Failed):
             s.errors += 1
-            s.last_error = r.data
+            s.last_error = r.error
             return
-        if r.kind != "samples":
+        if not isinstance(r, Samples):
             return
         s.arrived = now
         if s.lost:
             s.lost = False
             self.event("stream_back", stream=r.stream)
-        for t_dev, sample in r.data:
+        for t_dev, sample in r.samples:
             t = self.time.to_master(r.stream, t_dev)
             if t is None:
                 continue

@@ -1,9 +1,11 @@
 """One reader thread per device: configure it as on the robot, then blocking reads with timeouts.
 
-Each thread hands `Report`s to the main thread through one queue: the device's identity once
-configured, its samples (device-clock timestamps, untouched), port errors. A device that cannot be
-configured reports `fatal` and the thread ends; a read that fails (an unplugged adapter) is reported,
-and the thread waits one read timeout and tries again, so a silent device costs no CPU.
+Each thread hands reports to the main thread through one queue: the device's identity once configured
+(`Ready`), its samples (`Samples`: device-clock timestamps, untouched), failed reads (`Failed`). A device
+that cannot be configured reports `Fatal` and the thread ends; a read that fails (an unplugged adapter)
+is reported, and the thread waits one read timeout and tries again, so a silent device costs no CPU.
+Only a device's error (`DeviceError`, or the port's OSError) is a device's: anything else a driver or
+the tracker raises is a programming error, handed to the main thread (`Crashed`), which raises it.
 """
 
 from __future__ import annotations
@@ -16,18 +18,59 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.drivers.encoder_board import EncoderBoardDriver
+from core.drivers.errors import DeviceError
 from core.drivers.hokuyo import HokuyoLaser
 from core.drivers.kinect import KinectDriver
-from core.drivers.mti import MtiDriver
+from core.drivers.mti import MtiDriver, MtiError
 from core.drivers.stargazer import StarGazerDriver
 from core.upper_body import UpperBodyTracker
 
+DEVICE_ERRORS = (DeviceError, OSError)  # OSError: the port's (pyserial's SerialException is one)
+
 
 @dataclass(frozen=True)
-class Report:
+class Ready:
+    """The device is configured; `facts` says what it is."""
+
     stream: str
-    kind: str  # "ready" (data: dict of device facts), "samples" (data: [(t, sample)]), "error", "fatal"
-    data: Any
+    facts: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Samples:
+    stream: str
+    samples: list[tuple[float, Any]]  # (device time, sample)
+
+
+@dataclass(frozen=True)
+class Failed:
+    """A read failed (the device's error, named); the reader tries again after its retry time."""
+
+    stream: str
+    error: str
+
+
+@dataclass(frozen=True)
+class Fatal:
+    """The device could not be configured (the device's error, named); the reader has ended."""
+
+    stream: str
+    error: str
+
+
+@dataclass(frozen=True)
+class Crashed:
+    """The reader raised what no device raises (a programming error); it has ended."""
+
+    stream: str
+    error: Exception
+
+
+Report = Ready | Samples | Failed | Fatal | Crashed
+
+
+def _named(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
 
 
 class Reader(threading.Thread):
@@ -52,19 +95,25 @@ class Reader(threading.Thread):
     def run(self) -> None:
         try:
             facts = self.setup()
-        except Exception as exc:  # a driver's own error types: the report names the device
-            self.out.put(Report(self.stream, "fatal", f"{type(exc).__name__}: {exc}"))
+        except DEVICE_ERRORS as exc:
+            self.out.put(Fatal(self.stream, _named(exc)))
             return
-        self.out.put(Report(self.stream, "ready", facts))
+        except Exception as exc:  # not the device's: the main thread raises it (core.__main__ stops safely)
+            self.out.put(Crashed(self.stream, exc))
+            return
+        self.out.put(Ready(self.stream, facts))
         while not self.stop_event.is_set():
             try:
                 samples = self.poll()
-            except Exception as exc:
-                self.out.put(Report(self.stream, "error", f"{type(exc).__name__}: {exc}"))
+            except DEVICE_ERRORS as exc:
+                self.out.put(Failed(self.stream, _named(exc)))
                 self.stop_event.wait(self.retry)
                 continue
+            except Exception as exc:  # as in setup: no retry loop around a programming error
+                self.out.put(Crashed(self.stream, exc))
+                return
             if samples:
-                self.out.put(Report(self.stream, "samples", samples))
+                self.out.put(Samples(self.stream, samples))
 
 
 def stats_of(*objects: Any) -> dict[str, Any]:
@@ -91,7 +140,7 @@ def mti_reader(d: MtiDriver, model: str, out: queue.Queue[Report], stop: threadi
     def setup() -> dict[str, Any]:
         info = d.configure()
         if (model == "mti-300") != info.mtdata2:
-            raise RuntimeError(f"configured as {model}, but the device {info.product_code} is "
+            raise MtiError(f"configured as {model}, but the device {info.product_code} is "
                                f"{'an MTData2' if info.mtdata2 else 'a first-generation'} MTi")
         return {"product": info.product_code, "device_id": f"{info.device_id:08X}",
                 "firmware": list(info.firmware), "rate_hz": info.rate_hz}

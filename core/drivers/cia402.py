@@ -12,6 +12,8 @@ from typing import Any
 
 import canopen
 
+from core.drivers.errors import DeviceError
+
 CSV = 9  # cyclic synchronous velocity
 
 # statusword (mask, value) per CiA 402 state
@@ -38,7 +40,7 @@ def state_name(statusword: int) -> str:
     return f"UNKNOWN (0x{statusword:04X})"
 
 
-class DriveError(RuntimeError):
+class DriveError(DeviceError):
     """A drive did not do what it was told; the message names the node and the state it was seen in."""
 
 

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from core.description import DhJoint, wrap_pi
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
 from core.protocols import encoder_board as eb
 
@@ -33,7 +34,7 @@ def raw_angle(p: int) -> float:
     return (p + 0.5) * COUNT
 
 
-class BoardError(RuntimeError):
+class BoardError(DeviceError):
     """The board refused the configuration or is not one this driver speaks to (configure() only)."""
 
 

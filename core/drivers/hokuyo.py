@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
 from core.protocols import scip2
 from core.protocols.scip2 import Command, Measure, Reply, Scan
@@ -27,7 +28,7 @@ DEFAULT_PATH = Path(str(resources.files("core") / "data" / "laser.toml"))
 NO_OBJECT = 1  # the UTM-30LX's error value for "no object in range"; reported as inf
 
 
-class LaserError(RuntimeError):
+class LaserError(DeviceError):
     """The sensor did not answer as SCIP 2.0 says it must."""
 
 

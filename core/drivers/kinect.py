@@ -19,13 +19,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.config import Section
+from core.drivers.errors import DeviceError
 from core.protocols import oni
 
 DEFAULT_OPENNI2 = "/usr/lib/x86_64-linux-gnu"  # Debian's libopenni2-0
 PIXEL_FORMAT_DEPTH_1_MM = 100
 
 
-class KinectError(OSError):
+class KinectError(DeviceError, OSError):
     """The depth source could not be opened or configured; says which configuration key and why."""
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
 from core.protocols import xbus
 from core.protocols import xbus_mtdata as mtdata
@@ -30,7 +31,7 @@ LEGACY_MODE = OutputMode.CALIBRATED | OutputMode.ORIENTATION | OutputMode.STATUS
 LEGACY_SETTINGS = OutputSettings.SAMPLE_COUNTER  # quaternion, float32, ENU, acc+gyr+mag
 
 
-class MtiError(RuntimeError):
+class MtiError(DeviceError):
     """The device did not accept the configuration (raised by configure(), never by read())."""
 
 

@@ -6,6 +6,8 @@ from typing import Protocol
 
 import serial
 
+from core.drivers.errors import DeviceError
+
 
 class SerialLike(Protocol):
     """What a driver needs of its port: pyserial's Serial and every serial_for_url port provide it."""
@@ -18,7 +20,7 @@ class SerialLike(Protocol):
     def reset_input_buffer(self) -> None: ...
 
 
-class PortError(OSError):
+class PortError(DeviceError, OSError):
     """A configured port could not be opened; names the configuration key."""
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from core.config import ConfigError, Section
 from core.description import RobotDescription, wrap_pi
 from core.description import load as load_description
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_ready
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose
@@ -27,7 +28,7 @@ DEFAULT_PATH = DATA / "stargazer.toml"
 RESULT_PERIOD = 0.1  # s: 10 results a second
 
 
-class StarGazerError(RuntimeError):
+class StarGazerError(DeviceError):
     """The sensor did not acknowledge what its guide says it acknowledges."""
 
 
