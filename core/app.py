@@ -22,7 +22,7 @@ from typing import Any
 from core.app_config import CoreConfig
 from core.app_report import CycleSnapshot, Measured, body_message, cycle_message, drive_state
 from core.controller import Command, LeadController
-from core.cycle import CycleGate
+from core.cycle import CycleGate, Stream
 from core.drivers import kinect
 from core.drivers.cia402 import state_name
 from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample
@@ -74,18 +74,6 @@ def _vec(a: Any) -> tuple[float, float, float]:
 
 
 @dataclass
-class StreamState:
-    period: float
-    samples: int = 0
-    newest: float = -math.inf  # master time of the newest sample
-    since: float = -math.inf  # master time from which its silence counts (the grid's start)
-    arrived: float = 0.0  # wall clock (monotonic) of the last report: the master's port timeout
-    lost: bool = False
-    errors: int = 0
-    last_error: str = ""
-
-
-@dataclass
 class Latest:
     body: UpperBody | None = None
     body_t: float = -math.inf
@@ -113,7 +101,7 @@ class CoreApp:
         self.controller = LeadController(self.desc.control, config.gains)
         self.drives: DifferentialDrives | None = None
         self.gate: CycleGate | None = None
-        self.streams: dict[str, StreamState] = {}
+        self.streams: dict[str, Stream] = {}
         self.pending: list[tuple[float, int, int, str, Any]] = []
         self._seq = itertools.count()
         self.latest = Latest()
@@ -184,7 +172,7 @@ class CoreApp:
 
     def _add(self, reader: Reader, period: float) -> None:
         self.readers[reader.stream] = reader
-        self.streams[reader.stream] = StreamState(period)
+        self.streams[reader.stream] = Stream(period)
 
     def configure(self) -> None:
         """Start every reader (each configures its device), wait until all are ready, then the drives."""
@@ -236,10 +224,8 @@ class CoreApp:
         self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
         now = time.monotonic()  # wall clock: the master's port timeout only
         for name, s in self.streams.items():
-            self.gate.add_stream(name, s.period)
+            self.gate.add_stream(name, s)
             s.arrived, s.since = now, self.time.master_newest  # silence counts from here on
-            if s.newest > -math.inf:
-                self.gate.observe(name, s.newest)
         # the grid, for a monitor (and a lockstep rig, which waits at each T_k for the cycle's SYNC)
         self.event("cycling", first=self.gate.due, period=period)
 
@@ -279,12 +265,11 @@ class CoreApp:
             s.samples += 1
             s.newest = max(s.newest, t)
             heapq.heappush(self.pending, (t, ORDER[r.stream], next(self._seq), r.stream, sample))
-            if self.gate is not None:
-                self.gate.observe(r.stream, t)
-                if r.stream == "kinect":  # each frame's user for a monitor, as it comes (cycles use it later)
-                    self.telemetry.publish(BODY, t, body_message(sample, t))
+            if self.gate is not None and r.stream == "kinect":
+                # each frame's user for a monitor, as it comes (cycles use it later)
+                self.telemetry.publish(BODY, t, body_message(sample, t))
 
-    def _silent(self, name: str, s: StreamState, now: float) -> float:
+    def _silent(self, name: str, s: Stream, now: float) -> float:
         """How long the stream has been silent: every stream but the master on the master's clock (so a
         run's outcome does not depend on how fast the host is), the master on the wall clock."""
         if name == MASTER:
@@ -301,8 +286,7 @@ class CoreApp:
         for name, s in self.streams.items():
             limit = timing.master_timeout if name == MASTER else timing.stream_timeout
             if not s.lost and (silent := self._silent(name, s, now)) > limit:
-                s.lost = True
-                self.gate.set_lost(name)
+                s.lost = True  # the gate reads it: the stream holds no cycle back
                 skipped = self.gate.due
                 self._skip()
                 self.event("stream_lost", stream=name, silent_s=silent, newest=s.newest,

@@ -8,11 +8,12 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from core.controller import Command
+from core.cycle import Stream
 from core.drivers.hokuyo import LaserScan
 from core.drivers.stargazer import StarGazerFix
 from core.drives import DriveStatus
@@ -68,16 +69,6 @@ def body_message(body: UpperBody, t: float) -> dict[str, Any]:
             "right_shoulder": body.right_shoulder, "torso": body.torso, "head": body.head}
 
 
-class StreamView(Protocol):
-    """A stream's state as the telemetry reports it."""
-
-    lost: bool
-    samples: int
-    newest: float
-    errors: int
-    last_error: str
-
-
 @dataclass(frozen=True)
 class CycleSnapshot:
     """What one cycle's telemetry reports: the core's state at the end of cycle k, taken by the app."""
@@ -100,7 +91,7 @@ class CycleSnapshot:
     fix: StarGazerFix | None
     scan: LaserScan | None
     incomplete_linkage: int
-    streams: Mapping[str, StreamView]
+    streams: Mapping[str, Stream]
     offsets: Mapping[str, float]
     counters: Mapping[str, dict[str, Any]]
     telemetry_dropped: int

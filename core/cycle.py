@@ -4,7 +4,8 @@ A stream of period P whose newest sample is stamped t will send nothing stamped 
 it is complete up to there. The margin m covers device clock jitter. Cycle k takes the samples stamped
 before T_k, so it never depends on which of two ports delivered first — the rule that makes lockstep runs
 reproducible, and costs the robot no more than the transport's own latency. A stream that has been
-declared lost no longer holds cycles back.
+declared lost no longer holds cycles back. The gate reads each stream's own record (`Stream`, kept by
+the core app), so there is one record per stream.
 """
 
 from __future__ import annotations
@@ -14,10 +15,17 @@ from dataclasses import dataclass
 
 
 @dataclass
-class _Stream:
+class Stream:
+    """One input stream: what the gate decides with (period, newest, lost) and what the core reports."""
+
     period: float
-    newest: float = -math.inf
-    lost: bool = False
+    samples: int = 0
+    newest: float = -math.inf  # master time of the newest sample
+    since: float = -math.inf  # master time from which its silence counts (the grid's start)
+    arrived: float = 0.0  # wall clock (monotonic) of the last report: the master's port timeout
+    lost: bool = False  # declared lost: it no longer holds cycles back
+    errors: int = 0
+    last_error: str = ""
 
 
 class CycleGate:
@@ -30,26 +38,18 @@ class CycleGate:
         self.margin = margin
         self._k = 0
         self._first = first
-        self._streams: dict[str, _Stream] = {}
+        self._streams: dict[str, Stream] = {}
 
     @property
     def due(self) -> float:
         """T_k of the next cycle (computed from k, so it never accumulates rounding)."""
         return self._first + self._k * self.period
 
-    def add_stream(self, name: str, period: float) -> None:
-        if not period > 0:
+    def add_stream(self, name: str, stream: Stream) -> None:
+        """Gate cycles on `stream` (its record, read as it changes)."""
+        if not stream.period > 0:
             raise ValueError(f"stream {name}: the period must be positive")
-        self._streams[name] = _Stream(period)
-
-    def observe(self, name: str, t: float) -> None:
-        """A sample of `name` stamped t (master time) has arrived; it revives a lost stream."""
-        s = self._streams[name]
-        s.newest = max(s.newest, t)
-        s.lost = False
-
-    def set_lost(self, name: str) -> None:
-        self._streams[name].lost = True
+        self._streams[name] = stream
 
     def complete_until(self, name: str) -> float:
         s = self._streams[name]

@@ -6,33 +6,35 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core.cycle import CycleGate
+from core.cycle import CycleGate, Stream
+
+
+def gated(first: float, **periods: float) -> tuple[CycleGate, dict[str, Stream]]:
+    gate, streams = CycleGate(0.02, first=first), {n: Stream(p) for n, p in periods.items()}
+    for name, s in streams.items():
+        gate.add_stream(name, s)
+    return gate, streams
 
 
 def test_waits_for_the_sample_that_completes_a_stream() -> None:
-    gate = CycleGate(0.02, first=0.02)
-    gate.add_stream("imu", 0.01)
-    gate.add_stream("encoders", 0.004)
-    gate.observe("imu", 0.010)
-    gate.observe("encoders", 0.016)
+    gate, s = gated(0.02, imu=0.01, encoders=0.004)
+    s["imu"].newest, s["encoders"].newest = 0.010, 0.016
     assert gate.waiting_on() == ["imu", "encoders"]  # imu at 0.020 and encoders at 0.020 may follow
-    gate.observe("encoders", 0.020)
+    s["encoders"].newest = 0.020
     assert gate.waiting_on() == ["imu"]
-    gate.observe("imu", 0.020)
+    s["imu"].newest = 0.020
     assert gate.ready()
     assert gate.advance() == pytest.approx(0.02)
     assert gate.due == pytest.approx(0.04)
 
 
 def test_a_lost_stream_no_longer_holds_cycles_and_revives() -> None:
-    gate = CycleGate(0.02, first=0.02)
-    gate.add_stream("imu", 0.01)
-    gate.add_stream("kinect", 1 / 30)
-    gate.observe("imu", 0.02)
+    gate, s = gated(0.02, imu=0.01, kinect=1 / 30)
+    s["imu"].newest = 0.02
     assert gate.waiting_on() == ["kinect"]
-    gate.set_lost("kinect")
+    s["kinect"].lost = True
     assert gate.ready()
-    gate.observe("kinect", -0.02)  # a sample again: active, and complete only up to 0.005
+    s["kinect"].lost, s["kinect"].newest = False, -0.02  # a sample again: complete only up to 0.005
     assert gate.waiting_on() == ["kinect"]
 
 
@@ -49,7 +51,7 @@ def test_bad_periods_are_refused() -> None:
         CycleGate(0.0, first=0.0)
     gate = CycleGate(0.02, first=0.0)
     with pytest.raises(ValueError, match="imu"):
-        gate.add_stream("imu", -1.0)
+        gate.add_stream("imu", Stream(-1.0))
 
 
 periods = {"imu": 0.01, "encoders": 0.004, "kinect": 1 / 30, "laser": 0.025}
@@ -78,14 +80,12 @@ def schedules(draw):
 
 def run(arrivals):
     """Feed samples in arrival order; at each cycle record which samples the cycle saw."""
-    gate = CycleGate(0.02, first=0.02)
-    for name, p in periods.items():
-        gate.add_stream(name, p)
+    gate, streams = gated(0.02, **periods)
     seen: list[tuple[str, float]] = []
     cycles = []
     for name, t in arrivals:
         seen.append((name, t))
-        gate.observe(name, t)
+        streams[name].newest = max(streams[name].newest, t)
         while gate.ready() and gate.due < 0.45:
             tk = gate.advance()
             cycles.append((tk, sorted(s for s in seen if s[1] < tk)))
