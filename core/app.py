@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.app_config import CoreConfig
-from core.app_report import Measured, body_message, cycle_message, drive_state
-from core.controller import LeadController
-from core.cycle import CycleGate
+from core.app_report import CycleSnapshot, Measured, body_message, cycle_message, drive_state
+from core.controller import Command, LeadController
+from core.cycle import CycleGate, Stream
 from core.drivers import kinect
 from core.drivers.cia402 import state_name
 from core.drivers.encoder_board import EncoderBoardDriver, EncoderSample
@@ -31,13 +31,18 @@ from core.drivers.kinect import KinectDriver, KinectError
 from core.drivers.mti import ImuSample, MtiDriver
 from core.drivers.serialport import open_port
 from core.drivers.stargazer import StarGazerDriver, StarGazerFix
-from core.drives import DifferentialDrives
+from core.drives import DifferentialDrives, DriveStatus
 from core.ekf import HandEkf
 from core.fusion import HandFusion
 from core.outputs import Output, OutputRules, Skeleton
 from core.readers import (
+    Crashed,
+    Failed,
+    Fatal,
     Reader,
+    Ready,
     Report,
+    Samples,
     encoder_reader,
     kinect_reader,
     laser_reader,
@@ -60,20 +65,12 @@ class StartupError(RuntimeError):
     """A device could not be opened or configured; the message names it."""
 
 
+class ReaderCrashed(RuntimeError):
+    """A reader thread raised what no device raises (its cause): for core.__main__'s last-resort handler."""
+
+
 def _vec(a: Any) -> tuple[float, float, float]:
     return (float(a[0]), float(a[1]), float(a[2]))
-
-
-@dataclass
-class StreamState:
-    period: float
-    samples: int = 0
-    newest: float = -math.inf  # master time of the newest sample
-    since: float = -math.inf  # master time from which its silence counts (the grid's start)
-    arrived: float = 0.0  # wall clock (monotonic) of the last report: the master's port timeout
-    lost: bool = False
-    errors: int = 0
-    last_error: str = ""
 
 
 @dataclass
@@ -104,7 +101,7 @@ class CoreApp:
         self.controller = LeadController(self.desc.control, config.gains)
         self.drives: DifferentialDrives | None = None
         self.gate: CycleGate | None = None
-        self.streams: dict[str, StreamState] = {}
+        self.streams: dict[str, Stream] = {}
         self.pending: list[tuple[float, int, int, str, Any]] = []
         self._seq = itertools.count()
         self.latest = Latest()
@@ -175,7 +172,7 @@ class CoreApp:
 
     def _add(self, reader: Reader, period: float) -> None:
         self.readers[reader.stream] = reader
-        self.streams[reader.stream] = StreamState(period)
+        self.streams[reader.stream] = Stream(period)
 
     def configure(self) -> None:
         """Start every reader (each configures its device), wait until all are ready, then the drives."""
@@ -194,12 +191,12 @@ class CoreApp:
                 r = self.reports.get(timeout=min(left, 0.1))
             except queue.Empty:
                 continue
-            if r.kind == "fatal":
-                raise StartupError(f"{r.stream}: {r.data}")
-            if r.kind == "ready":
+            if isinstance(r, Fatal):
+                raise StartupError(f"{r.stream}: {r.error}")
+            if isinstance(r, Ready):
                 waiting.discard(r.stream)
-                self.facts[r.stream] = r.data
-                self.event("device_ready", stream=r.stream, device=r.data)
+                self.facts[r.stream] = r.facts
+                self.event("device_ready", stream=r.stream, device=r.facts)
             self._handle(r, time.monotonic())  # wall clock: the master's port timeout only
         imu = self.facts.get("imu")
         if imu:
@@ -227,10 +224,8 @@ class CoreApp:
         self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
         now = time.monotonic()  # wall clock: the master's port timeout only
         for name, s in self.streams.items():
-            self.gate.add_stream(name, s.period)
+            self.gate.add_stream(name, s)
             s.arrived, s.since = now, self.time.master_newest  # silence counts from here on
-            if s.newest > -math.inf:
-                self.gate.observe(name, s.newest)
         # the grid, for a monitor (and a lockstep rig, which waits at each T_k for the cycle's SYNC)
         self.event("cycling", first=self.gate.due, period=period)
 
@@ -250,30 +245,31 @@ class CoreApp:
                 return
 
     def _handle(self, r: Report, now: float) -> None:
+        if isinstance(r, Crashed):
+            raise ReaderCrashed(f"{r.stream}'s reader: {type(r.error).__name__}: {r.error}") from r.error
         s = self.streams[r.stream]
-        if r.kind == "error":
+        if isinstance(r, Failed):
             s.errors += 1
-            s.last_error = r.data
+            s.last_error = r.error
             return
-        if r.kind != "samples":
+        if not isinstance(r, Samples):
             return
         s.arrived = now
         if s.lost:
             s.lost = False
             self.event("stream_back", stream=r.stream)
-        for t_dev, sample in r.data:
+        for t_dev, sample in r.samples:
             t = self.time.to_master(r.stream, t_dev)
             if t is None:
                 continue
             s.samples += 1
             s.newest = max(s.newest, t)
             heapq.heappush(self.pending, (t, ORDER[r.stream], next(self._seq), r.stream, sample))
-            if self.gate is not None:
-                self.gate.observe(r.stream, t)
-                if r.stream == "kinect":  # each frame's user for a monitor, as it comes (cycles use it later)
-                    self.telemetry.publish(BODY, t, body_message(sample, t))
+            if self.gate is not None and r.stream == "kinect":
+                # each frame's user for a monitor, as it comes (cycles use it later)
+                self.telemetry.publish(BODY, t, body_message(sample, t))
 
-    def _silent(self, name: str, s: StreamState, now: float) -> float:
+    def _silent(self, name: str, s: Stream, now: float) -> float:
         """How long the stream has been silent: every stream but the master on the master's clock (so a
         run's outcome does not depend on how fast the host is), the master on the wall clock."""
         if name == MASTER:
@@ -290,8 +286,7 @@ class CoreApp:
         for name, s in self.streams.items():
             limit = timing.master_timeout if name == MASTER else timing.stream_timeout
             if not s.lost and (silent := self._silent(name, s, now)) > limit:
-                s.lost = True
-                self.gate.set_lost(name)
+                s.lost = True  # the gate reads it: the stream holds no cycle back
                 skipped = self.gate.due
                 self._skip()
                 self.event("stream_lost", stream=name, silent_s=silent, newest=s.newest,
@@ -374,7 +369,21 @@ class CoreApp:
             self.controller.halt()
         cpu = time.thread_time() - cpu0
         self.measured.record(cpu)
-        self.telemetry.publish(CYCLE, t, cycle_message(self, hand, skel, out, cmd, status, trims_ok, cpu))
+        snap = self._snapshot(hand, skel, out, cmd, status, trims_ok, cpu)
+        self.telemetry.publish(CYCLE, t, cycle_message(snap))
+
+    def _snapshot(self, hand: Any, skel: Skeleton | None, out: Output, cmd: Command, status: DriveStatus,
+                  trims: list[bool], cpu: float) -> CycleSnapshot:
+        """The cycle's telemetry's view of the app (core.app_report)."""
+        ekf, lt = self.fusion.ekf, self.latest
+        speeds = self.drives.geometry.wheel_speeds(cmd.v, cmd.omega) if self.drives else (0.0, 0.0)
+        return CycleSnapshot(
+            k=self.measured.cycles - 1, hand=hand, skeleton=skel, out=out, cmd=cmd, status=status,
+            trims=trims, cpu=cpu, ekf_x=ekf.x, ekf_p_diag=ekf.P.diagonal(), health=self.fusion.health,
+            started=self.rules.started, wheel_speeds=speeds, body=lt.body, body_t=lt.body_t, fix=lt.fix,
+            scan=lt.scan, incomplete_linkage=lt.incomplete_linkage, streams=self.streams,
+            offsets=self.time.offsets, counters={n: self.readers[n].counters() for n in self.streams},
+            telemetry_dropped=self.telemetry.dropped)
 
     def run(self) -> None:
         """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost

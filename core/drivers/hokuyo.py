@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from core.config import Section
 from core.description import RobotDescription
 from core.description import load as load_description
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import (
     MAX_REPLY_READS,
     SerialLike,
@@ -40,7 +41,7 @@ TIME_JUMP_MS = 1000
 PP_KEYS = ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")  # the PP parameters the driver uses
 
 
-class LaserError(RuntimeError):
+class LaserError(DeviceError):
     """The sensor did not answer as SCIP 2.0 says it must."""
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import SerialLike, discard_input, open_port, read_some
 from core.drivers.unwrap import Unwrap
 from core.protocols import xbus
@@ -39,7 +40,7 @@ def _counters() -> tuple[Unwrap, Unwrap]:
     return Unwrap(16, 1 << 15), Unwrap(32, round(JUMP_S * TICK_HZ))
 
 
-class MtiError(RuntimeError):
+class MtiError(DeviceError):
     """The device did not accept the configuration (raised by configure(), never by read())."""
 
 

@@ -7,6 +7,7 @@ from typing import Protocol
 import serial
 
 from core.config import Section
+from core.drivers.errors import DeviceError
 
 BAUDRATES = (50, 4_000_000)  # bit/s: what UARTs and USB-serial bridges run at
 MAX_REPLY_READS = 10_000  # port reads to wait for a reply: at most minutes, not forever
@@ -32,7 +33,7 @@ def read_timeout_from(sec: Section, default: float) -> float:
     return sec.number("read_timeout", default, min=0.001, max=1.0)
 
 
-class PortError(OSError):
+class PortError(DeviceError, OSError):
     """A configured port could not be opened; names the configuration key."""
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from core.config import ConfigError, Section
 from core.description import RobotDescription, wrap_pi
 from core.description import load as load_description
+from core.drivers.errors import DeviceError
 from core.drivers.serialport import (
     MAX_REPLY_READS,
     SerialLike,
@@ -37,7 +38,7 @@ MAP_SPAN = 1000.0  # m: a landmark map's coordinates, a building
 CEILING = 20.0  # m: a landmark's height above the floor
 
 
-class StarGazerError(RuntimeError):
+class StarGazerError(DeviceError):
     """The sensor did not acknowledge what its guide says it acknowledges."""
 
 
