@@ -7,6 +7,9 @@
 2. Core: time from the control decision (the call of DifferentialDrives.cycle) to the RPDOs and the SYNC
    arriving at the hub, with the two drives emulated in another process.
 
+`--burst`: only the burst figures of docs/can.md (4 python-can clients x 2000 8-byte frames/s = 8000
+frames/s offered to the 1 Mbit/s bus model, which that nearly fills: frames queue, none may be lost).
+
 Wall-clock reads here are measurements, which is what a benchmark is for.
 """
 
@@ -37,8 +40,9 @@ from hil.canhub import CanHub, Fate, MemoryRecorder, bus_config  # noqa: E402
 CLIENT = r"""
 import json, struct, sys, time, threading, logging, can
 logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
-port, me, n, rate, start, peers = (int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]),
-                                   float(sys.argv[4]), float(sys.argv[5]), int(sys.argv[6]))
+port, me, n, rate, start, peers, size = (int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]),
+                                         float(sys.argv[4]), float(sys.argv[5]), int(sys.argv[6]),
+                                         int(sys.argv[7]))
 bus = can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0", tcp_tune=True)
 lat, got = [], 0
 def receive():
@@ -59,7 +63,8 @@ for i in range(n):
     while time.monotonic() < due:
         time.sleep(0.0002)
     stamp = time.monotonic_ns() // 1000 % 2**32
-    bus.send(can.Message(arbitration_id=0x100 + me, data=struct.pack("<I", stamp), is_extended_id=False))
+    data = struct.pack("<I", stamp).ljust(size, b"\0")
+    bus.send(can.Message(arbitration_id=0x100 + me, data=data, is_extended_id=False))
 rx.join()
 print(json.dumps({"got": got, "lat_us": [x % 2**32 for x in lat]}))
 bus.shutdown()
@@ -125,11 +130,12 @@ class PlainRelay:
         self.listener.close()
 
 
-def run_clients(port: int, rate_per_client: float, seconds: float, clients: int) -> tuple[list[int], int]:
+def run_clients(port: int, rate_per_client: float, seconds: float, clients: int,
+                size: int = 4) -> tuple[list[int], int]:
     n = int(rate_per_client * seconds)
     start = time.monotonic() + 1.5
     procs = [subprocess.Popen([sys.executable, "-c", CLIENT, str(port), str(i), str(n),
-                               str(rate_per_client), str(start), str(clients - 1)],
+                               str(rate_per_client), str(start), str(clients - 1), str(size)],
                               stdout=subprocess.PIPE, text=True) for i in range(clients)]
     results = [json.loads(p.communicate(timeout=seconds + 30)[0]) for p in procs]
     lost = clients * (clients - 1) * n - sum(r["got"] for r in results)
@@ -148,17 +154,21 @@ def bench_baseline(rate_per_client: float, seconds: float, clients: int = 4) -> 
     return pct(lat, 0.99)
 
 
-def bench_hub(bitrate: int, rate_per_client: float, seconds: float, clients: int = 4) -> None:
+def bench_hub(bitrate: int, rate_per_client: float, seconds: float, clients: int = 4, size: int = 4) -> None:
     with CanHub(bitrate=bitrate) as hub:
         rec = MemoryRecorder()
         hub.add_recorder(rec)
-        lat, lost = run_clients(hub.port, rate_per_client, seconds, clients)
+        lat, lost = run_clients(hub.port, rate_per_client, seconds, clients, size)
     relayed = [f for f in rec.frames if f.fate is Fate.RELAYED]
     span = relayed[-1].start - relayed[0].start
     hub_part = [(f.start - f.arrival) * 1e6 for f in relayed]
     offered = clients * rate_per_client
+    sent = clients * int(rate_per_client * seconds)
+    busy = sum(f.end - f.start for f in relayed) / span
     print(f"hub, {clients} clients, bus model {bitrate / 1e6:g} Mbit/s, offered {offered:.0f} frames/s "
-          f"(4-byte frames) for {seconds:g} s:")
+          f"({size}-byte frames) for {seconds:g} s:")
+    print(f"  frames offered {sent}, on the bus {len(relayed)}, deliveries {sent * (clients - 1) - lost} of "
+          f"{sent * (clients - 1)}; bus load {busy:.0%}")
     print(f"  relayed {len(relayed) / span:.0f} frames/s on the bus, "
           f"{len(relayed) * (clients - 1) / span:.0f} deliveries/s, lost {lost}, "
           f"most frames waiting for the bus {hub.stats.max_queue}")
@@ -244,7 +254,13 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=3.0)
     p.add_argument("--cycles", type=int, default=300)
+    p.add_argument("--burst", action="store_true",
+                   help="only the burst: 4 python-can clients x 2000 8-byte frames/s at 1 Mbit/s (the bus "
+                        "is nearly full: frames queue, none may be lost)")
     args = p.parse_args()
+    if args.burst:
+        bench_hub(1_000_000, 2000, args.seconds, size=8)
+        return
     bench_capacity(1_000_000, 20_000)
     bench_capacity(1_000_000_000, 20_000)
     for rate in (250, 2500):  # per client: 1000 and 10 000 frames/s in all

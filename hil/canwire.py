@@ -53,3 +53,12 @@ def frame_bits(can_id: int, data: bytes, extended: bool = False) -> int:
 def wire_time(can_id: int, data: bytes, bitrate: int, extended: bool = False) -> float:
     """Seconds the frame occupies a bus running at `bitrate` bit/s."""
     return frame_bits(can_id, data, extended) / bitrate
+
+
+def arbitration_key(can_id: int, extended: bool) -> tuple[int, int, int]:
+    """Orders frames as arbitration does: the arbitration field's bits, dominant (0) winning. The 11 base
+    bits first; at equal base bits a standard data frame's dominant RTR/IDE beats an extended frame's
+    recessive SRR/IDE; then the extended frame's 18 further bits."""
+    if extended:
+        return can_id >> 18, 1, can_id & 0x3FFFF
+    return can_id, 0, 0

@@ -8,6 +8,7 @@ reach the host only while the channel is open, as on the real adapter.
 
 from __future__ import annotations
 
+import re
 import select
 import threading
 from typing import Any
@@ -28,14 +29,20 @@ def encode_frame(msg: can.Message) -> bytes:
     return f"{head}{msg.dlc}{bytes(msg.data).hex().upper()}\r".encode("ascii")
 
 
+_SEND = re.compile(r"t([0-9A-Fa-f]{3})([0-8])((?:[0-9A-Fa-f]{2})*)"
+                   r"|T([0-9A-Fa-f]{8})([0-8])((?:[0-9A-Fa-f]{2})*)")
+
+
 def decode_send(line: str) -> can.Message:
-    """t/T command -> frame to send; ValueError if malformed."""
-    extended = line[0] == "T"
-    n = 8 if extended else 3
-    can_id = int(line[1:1 + n], 16)
-    dlc = int(line[1 + n])
-    payload = line[2 + n:]
-    if dlc > 8 or len(payload) != 2 * dlc or can_id > (0x1FFFFFFF if extended else 0x7FF):
+    """t/T command -> frame to send; ValueError if malformed (hex digits only: int() would also take a
+    sign, spaces or underscores, and a negative ID would reach the bus masked to another one)."""
+    m = _SEND.fullmatch(line)
+    if m is None:
+        raise ValueError(line)
+    extended = m.group(4) is not None
+    ident, dlc, payload = m.groups()[3:] if extended else m.groups()[:3]
+    can_id = int(ident, 16)
+    if len(payload) != 2 * int(dlc) or can_id > (0x1FFFFFFF if extended else 0x7FF):
         raise ValueError(line)
     return can.Message(arbitration_id=can_id, data=bytes.fromhex(payload), is_extended_id=extended)
 

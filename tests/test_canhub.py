@@ -91,11 +91,13 @@ bus = can.Bus(interface="socketcand", host="127.0.0.1", port=int(sys.argv[1]), c
               tcp_tune=True)
 time.sleep(0.2)
 n, rate = int(sys.argv[2]), float(sys.argv[3])
+can_id, size = (int(sys.argv[4], 16), int(sys.argv[5])) if len(sys.argv) > 4 else (0x181, 2)
 t0 = time.perf_counter()
 for i in range(n):
     while time.perf_counter() < t0 + i / rate:
         time.sleep(0.0005)
-    bus.send(can.Message(arbitration_id=0x181, data=i.to_bytes(2, "little"), is_extended_id=False))
+    data = i.to_bytes(2, "little").ljust(size, b"\0")
+    bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
 print(n / (time.perf_counter() - t0))
 time.sleep(0.5)
 bus.shutdown()
@@ -120,6 +122,32 @@ def test_lossless_and_in_order_at_8000_frames_per_second(hub: CanHub) -> None:
         assert [f.fate for f in rec.frames] == [Fate.RELAYED] * n
     finally:
         sender.kill()
+        b.shutdown()
+
+
+@pytest.mark.slow
+def test_a_burst_from_several_clients_that_fills_the_bus_loses_no_frame(hub: CanHub) -> None:
+    """4 sender processes x 2000 8-byte frames/s: 8000 frames/s, about 100 % of the 1 Mbit/s bus model.
+    Frames queue for the bus (as on a real one); every one arrives, each sender's in its order.
+    bench/bench_can.py --burst measures the same for longer (docs/can.md)."""
+    rec = MemoryRecorder()
+    hub.add_recorder(rec)
+    (b,) = join(hub, 1)
+    n, ids = 2000, (0x181, 0x182, 0x281, 0x282)
+    senders = [subprocess.Popen([sys.executable, "-c", SENDER, str(hub.port), str(n), "2000", f"{i:X}", "8"],
+                                env=project_env(), stdout=subprocess.PIPE, text=True) for i in ids]
+    try:
+        got = drain(b, 4 * n, timeout=60)
+        for p in senders:
+            p.communicate(timeout=30)
+        per_sender = {i: [int.from_bytes(bytes(m.data[:2]), "little") for m in got if m.arbitration_id == i]
+                      for i in ids}
+        assert per_sender == {i: list(range(n)) for i in ids}
+        assert hub.stats.relayed == 4 * n and hub.stats.max_queue > 1
+        assert all(x.end <= y.start for x, y in itertools.pairwise(rec.frames))
+    finally:
+        for p in senders:
+            p.kill()
         b.shutdown()
 
 

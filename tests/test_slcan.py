@@ -64,3 +64,19 @@ def test_python_can_slcan_client() -> None:
             assert got is not None and (got.arbitration_id, bytes(got.data)) == (0x581, b"\x60")
         finally:
             client.shutdown()
+
+
+def test_a_signed_or_spaced_identifier_is_refused_never_sent_masked() -> None:
+    """int(s, 16) takes "-05", " 5" and "0_5": the adapter takes hex digits only."""
+    with SlcanAdapter(BUS) as adapter, can.Bus(**BUS) as peer:
+        host = serial.Serial(adapter.port.slave_path, timeout=2)
+        try:
+            host.write(b"O\r")
+            assert read_reply(host) == b"\r"
+            for command in (b"t-051AA\r", b"t 051AA\r", b"t0_51AA\r", b"T-0000001\r", b"t1231 A\r",
+                            b"t1239" + b"00" * 9 + b"\r"):
+                host.write(command)
+                assert read_reply(host) == b"\a", command
+            assert peer.recv(0.2) is None and adapter.bad_commands == 6
+        finally:
+            host.close()

@@ -1,10 +1,12 @@
-"""`lead-hil can-hub`: the virtual CAN bus (socketcand protocol on 127.0.0.1) until SIGINT/SIGTERM."""
+"""`lead-hil can-hub`: the virtual CAN bus (socketcand protocol on 127.0.0.1) until SIGINT/SIGTERM; exits
+non-zero if the hub's thread ever fails (a dead bus is never served silently)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import signal
+import sys
 import threading
 from typing import Any
 
@@ -32,8 +34,17 @@ def run(args: argparse.Namespace) -> int:
 
             with SlcanAdapter(bus_config(hub.port), link=args.slcan) as adapter:
                 print(f"slcan adapter on {adapter.port.slave_path} (linked as {args.slcan})", flush=True)
-                stop.wait()
+                _serve(hub, stop)
         else:
-            stop.wait()
+            _serve(hub, stop)
         print(f"{hub.stats}", flush=True)
+    if hub.failure is not None:
+        print(f"lead-hil can-hub: the hub failed: {hub.failure!r}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _serve(hub: CanHub, stop: threading.Event) -> None:
+    """Until a signal, or the hub's thread ends (it has printed why)."""
+    while not stop.wait(0.2) and not hub.dead.is_set():
+        pass
