@@ -171,7 +171,8 @@ def bench_hub(bitrate: int, rate_per_client: float, seconds: float, clients: int
           f"{sent * (clients - 1)}; bus load {busy:.0%}")
     print(f"  relayed {len(relayed) / span:.0f} frames/s on the bus, "
           f"{len(relayed) * (clients - 1) / span:.0f} deliveries/s, lost {lost}, "
-          f"most frames waiting for the bus {hub.stats.max_queue}")
+          f"most frames waiting for the bus {hub.stats.max_queue}, "
+          f"clients disconnected {hub.stats.disconnected}")
     print(f"  latency sender->receiver: median {statistics.median(lat):.0f} us, p99 {pct(lat, 0.99):.0f} us; "
           f"in the hub (arrival->relay, bus queueing included): median {statistics.median(hub_part):.0f} us, "
           f"p99 {pct(hub_part, 0.99):.0f} us")

@@ -14,7 +14,9 @@ lockstep run). Usage: bench/bench_determinism.py [--runs 20] [--seed 0] [--durat
 from __future__ import annotations
 
 import argparse
+import collections
 import hashlib
+import json
 import subprocess
 import sys
 import tempfile
@@ -34,13 +36,13 @@ WALL_CLOCK = {"/rig/startup", "/rig/profile", "/rig/run"}
 Messages = list[tuple[int, bytes]]
 
 
-def run_once(out: Path, seed: int, duration: float) -> Path:
+def run_once(out: Path, seed: int, duration: float) -> Path | str:
+    """The recording, or why the run failed (its last lines)."""
     argv = [sys.executable, "-m", "hil.cli", "run", "walk", "--seed", str(seed), "--duration", str(duration),
             "--out", str(out)]
     done = subprocess.run(argv, capture_output=True, text=True, timeout=600, env=checkout_env(), cwd=ROOT)
     if done.returncode != 0:
-        raise SystemExit(f"bench_determinism: the run failed ({done.returncode}):\n"
-                         f"{done.stdout}{done.stderr}")
+        return f"exit status {done.returncode}: " + " | ".join((done.stdout + done.stderr).splitlines()[-4:])
     return out / f"walk-seed{seed}.mcap"
 
 
@@ -68,6 +70,11 @@ def first_difference(a: Messages, b: Messages) -> str:
     return f"{len(a)} vs {len(b)} messages"
 
 
+def bus_order(messages: Messages) -> list[tuple[int, int]]:
+    """A CAN topic's frames as (bus time, identifier): the order the bus put them in, data aside."""
+    return [(t, json.loads(data)["arbitration_id"]) for t, data in messages]
+
+
 def spinner() -> subprocess.Popen[bytes]:
     return subprocess.Popen([sys.executable, "-c", "while True: pass"])
 
@@ -81,19 +88,29 @@ def main() -> int:
     args = ap.parse_args()
     load = spinner() if args.load else None
     runs: list[dict[str, Messages]] = []
+    failures = 0
     t0 = time.monotonic()
     try:
         with tempfile.TemporaryDirectory(prefix="bench-determinism-") as tmp:
             for i in range(args.runs):
                 started = time.monotonic()
-                runs.append(topics(run_once(Path(tmp) / str(i), args.seed, args.duration)))
+                got = run_once(Path(tmp) / str(i), args.seed, args.duration)
+                if isinstance(got, str):
+                    failures += 1
+                    print(f"run {i + 1}/{args.runs} FAILED ({time.monotonic() - started:.1f} s): {got}",
+                          flush=True)
+                    continue
+                runs.append(topics(got))
                 print(f"run {i + 1}/{args.runs}: {time.monotonic() - started:.1f} s", flush=True)
     finally:
         if load is not None:
             load.kill()
             load.wait()
     print(f"\n{args.runs} runs of walk, seed {args.seed}, {args.duration} s each"
-          f"{', one core kept busy' if args.load else ''}: {time.monotonic() - t0:.0f} s")
+          f"{', one core kept busy' if args.load else ''}: {time.monotonic() - t0:.0f} s; "
+          f"{len(runs)} finished, {failures} failed")
+    if not runs:
+        return 1
     names = sorted(set().union(*runs))
     failed = 0
     for name in names:
@@ -102,16 +119,20 @@ def main() -> int:
         if name in WALL_CLOCK:
             print(f"  {name:28} wall-clock measurements ({len(set(digests))} distinct: expected)")
             continue
-        agreeing = sum(d == digests[0] for d in digests)
+        common, agreeing = collections.Counter(digests).most_common(1)[0]
         if agreeing == len(runs):
-            print(f"  {name:28} all {len(runs)} agree  {len(per_run[0]):6} messages  {digests[0]}")
+            print(f"  {name:28} all {len(runs)} agree  {len(per_run[0]):6} messages  {common}")
         else:
             failed += 1
-            other = next(i for i, d in enumerate(digests) if d != digests[0])
-            print(f"  {name:28} DIFFER: {agreeing}/{len(runs)} as run 1; run {other + 1}: "
-                  f"{first_difference(per_run[0], per_run[other])}")
+            ref = digests.index(common)
+            other = next(i for i, d in enumerate(digests) if d != common)
+            print(f"  {name:28} DIFFER: {agreeing}/{len(runs)} as run {ref + 1}; run {other + 1}: "
+                  f"{first_difference(per_run[ref], per_run[other])}")
+        if name.startswith("/can/"):
+            orders = collections.Counter(str(bus_order(m)) for m in per_run)
+            print(f"  {'':28} (bus time, id) order: {orders.most_common(1)[0][1]}/{len(runs)} agree")
     print(f"{len(names) - failed - len(WALL_CLOCK & set(names))} topics agree, {failed} differ")
-    return 1 if failed else 0
+    return 1 if failed or failures else 0
 
 
 if __name__ == "__main__":

@@ -202,6 +202,7 @@ class CanHub:
         self._lock = threading.RLock()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)  # a full wake pipe already wakes the thread: never wait on it
         self._sel = selectors.SelectSelector()  # microsecond timeouts (epoll rounds to milliseconds)
         self._sel.register(self._listener, selectors.EVENT_READ, None)
         self._sel.register(self._wake_r, selectors.EVENT_READ, None)

@@ -96,7 +96,7 @@ t0 = time.perf_counter()
 for i in range(n):
     while time.perf_counter() < t0 + i / rate:
         time.sleep(0.0005)
-    data = i.to_bytes(2, "little").ljust(size, b"\0")
+    data = i.to_bytes(2, "little") + bytes(size - 2)
     bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
 print(n / (time.perf_counter() - t0))
 time.sleep(0.5)
