@@ -25,6 +25,7 @@ from hil.child_env import checkout_env
 from hil.delivery import PRIORITY, SPIN
 from hil.delivery_sink import SinkSpec
 from hil.delivery_wire import Message, Op, Wire
+from hil.run_watch import PeerDied
 
 EXIT_WAIT = 5.0  # s the worker has to exit once its wire is closed
 
@@ -141,7 +142,7 @@ class DeliveryProcess:
         try:
             self._wire.send(msg)
         except OSError as exc:
-            raise RuntimeError(f"{self.name}: the delivery worker exited") from exc
+            raise PeerDied(f"{self.name}: the delivery worker exited") from exc
 
     def _check(self) -> None:
         """Raise at once what the worker has said since (a failed write), or that it has gone."""
@@ -155,7 +156,7 @@ class DeliveryProcess:
         while not self._inbox:
             messages = self._wire.receive()
             if messages is None:
-                raise RuntimeError(f"{self.name}: the delivery worker exited")
+                raise PeerDied(f"{self.name}: the delivery worker exited")
             self._inbox.extend(messages)
         return self._inbox.popleft()
 

@@ -69,6 +69,10 @@ class RecorderProcess:
     def pid(self) -> int:
         return self._proc.pid
 
+    def poll(self) -> int | None:
+        """The child's exit status once it has ended, else None (it ends only after `finish`)."""
+        return self._proc.poll()
+
     def _call(self, name: str, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
         with self._lock:
             if self.finished:

@@ -1,0 +1,78 @@
+"""The rig's watch over the processes a run waits on, and what it tells its user while it runs.
+
+A dead peer must end the run, not slow it: a lockstep rig whose core has died would wait out its
+cycle timeout at every cycle boundary (the tester's run crawled 1.3 s of world time in 3 min 43 s).
+`check` is called at every event of the rig's loop and looks about once per ms of wall time (a
+waitpid per process, a few us); it raises `PeerDied` naming the process, how it ended and, for the core,
+the last lines of its log.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from hil.rig import Rig
+
+PROGRESS = 10.0  # s of wall time between progress lines
+CHECK = 0.001  # s of wall time between looks
+
+
+class PeerDied(RuntimeError):
+    """A process the run depends on has ended under it."""
+
+
+def how_it_ended(status: int) -> str:
+    """A Popen returncode said as a person would: an exit status, or the signal that killed it."""
+    if status < 0:
+        try:
+            return f"killed by {signal.Signals(-status).name}"
+        except ValueError:
+            return f"killed by signal {-status}"
+    return f"exit status {status}"
+
+
+class RunWatch:
+    def __init__(self, rig: Rig) -> None:
+        self.rig = rig
+        self.say: Callable[[str], None] | None = None  # where progress lines go (None: nowhere)
+        self._cycling_said = False
+        self._next_progress = time.monotonic() + PROGRESS
+        self._wall0 = time.monotonic()
+        self._last = -1.0
+
+    def check(self) -> None:
+        """Raise PeerDied if the core, the recorder's process or a delivery worker has ended; say the
+        run's progress if someone listens. At most one look per CHECK s of wall time."""
+        if (now := time.monotonic()) - self._last < CHECK:
+            return
+        self._last = now
+        rig = self.rig
+        core = rig.core
+        if core is not None and (status := core.proc.poll()) is not None:
+            tail = core.tail()
+            raise PeerDied(f"the core's process ended mid-run ({how_it_ended(status)}) at "
+                           f"{rig.world.t:.3f} s of world time; its log {core.log}"
+                           + (f" ends:\n{tail}" if tail else " is empty"))
+        if (status := rig.recorder.poll()) is not None:
+            raise PeerDied(f"the recorder's process ended mid-run ({how_it_ended(status)}); "
+                           f"{rig.mcap} is cut short: `lead-hil recover {rig.mcap}` saves what it has")
+        for d in rig.deliveries:
+            if d.proc is not None and (status := d.proc.poll()) is not None:
+                raise PeerDied(f"{d.name}'s delivery worker ended mid-run ({how_it_ended(status)})")
+        if self.say is not None:
+            self._progress(self.say)
+
+    def _progress(self, say: Callable[[str], None]) -> None:
+        rig = self.rig
+        if not self._cycling_said and rig.telemetry is not None and (c := rig.telemetry.cycling()):
+            self._cycling_said = True
+            say(f"core: cycling from T_0 = {float(c['first']):.3f} s of world time")
+        now = time.monotonic()
+        if now >= self._next_progress:
+            self._next_progress = now + PROGRESS
+            cycles = "" if rig.telemetry is None else f", {rig.telemetry.cycles} core cycles"
+            say(f"run: {rig.world.t:.1f} s of world time after {now - self._wall0:.0f} s{cycles}")
