@@ -45,6 +45,7 @@ from hil.pty import PtyPort
 from hil.recorder import Records
 from hil.recorder_process import RecorderProcess
 from hil.rigfile import RigSpec
+from hil.run_watch import RunWatch
 from hil.scripted_master import Command, ScriptedMaster
 from hil.startup import StartUp, StartUpError, wait_idle
 from hil.tcp import TcpPort
@@ -160,6 +161,7 @@ class Rig:
         self.startup: StartUp | None = None
         self.core_exit: int | None = None
         self.telemetry = (TelemetrySink(workdir / "telemetry.sock", self.recorder) if spec.core else None)
+        self.watch = RunWatch(self)  # a dead peer ends the run (hil.run_watch)
         try:
             self._build()
             if isinstance(self.clock, RealtimeClock):
@@ -361,6 +363,7 @@ class Rig:
                 clock.advance(t)
             if (late := clock.lateness()) > report.max_lateness:
                 report.max_lateness, report.max_lateness_at = late, t - self.origin
+            self.watch.check()  # before any wait on a peer: a dead one ends the run here
             if t == t_cycle and self.cycle_wait is not None:
                 # The core answers cycle k with its SYNC and RPDOs once its inputs are complete up to T_k,
                 # which they are, whatever the streams' phases, by T_k + cycle_lag; the hub held them
