@@ -172,6 +172,7 @@ class Rig:
         self.recorder.metadata("run", {"scenario": scenario.name, "seed": str(spec.seed),
                                        "rig": spec.file, "floor": spec.floor,
                                        "clock": "realtime" if spec.realtime else "lockstep",
+                                       "emulated": " ".join(n for n in spec.devices if spec.emulated(n)),
                                        "long_slice": self.slice_refused or f"{LONG_SLICE * 1e3:g} ms"})
         # The fault schedule is data, recorded with the run (none yet: the fault campaign comes later).
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
