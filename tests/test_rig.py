@@ -379,7 +379,7 @@ def test_a_terminated_run_still_finishes_its_recording(tmp_path: Path) -> None:
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 128 + signal.SIGTERM, err  # hil.exit_codes
     mcap = tmp_path / "walk-seed0.mcap"
     assert f"wrote {mcap}" in out and "real time" in out
     topics = by_topic(mcap)  # a finished file: the summary is there, the seeking reader opens it

@@ -1,21 +1,26 @@
 """`lead-hil run SCENARIO`: one run of the rig (world, emulated devices, CAN hub, recorder) with the core
 as its own process on the rig's ports, to an MCAP file. `--no-core`: the drives are driven by the
-scenario's scripted command instead (the rig alone, as a producer of device data)."""
+scenario's scripted command instead (the rig alone, as a producer of device data).
+
+The exit status says how the run went (hil.exit_codes, docs/rig.md); every way out leaves a finished
+recording (or none, if nothing was recorded) and removes the run's temporary folder."""
 
 from __future__ import annotations
 
 import argparse
-import signal
-import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from core.config import ConfigError
-from hil import rigfile
+from hil import exit_codes, rigfile
 from hil.core_config import core_env, write_core_config
 from hil.core_process import CoreProcess
-from hil.rig import Rig, Scenario
+from hil.interrupts import Interrupts
+from hil.rig import Rig, RunReport, Scenario
+from hil.run_folder import run_folder
+from hil.run_outcome import fail, guarded, start_failed
+from hil.run_output import OutputExists, claim
+from hil.run_watch import how_it_ended
 from hil.scenarios import walk
 from hil.startup import StartUpError
 from hil.stream_hosts import start_streams
@@ -24,7 +29,8 @@ SCENARIOS: dict[str, Scenario] = {"walk": walk.SCENARIO}
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("run", help="run a scenario on the rig and record it to MCAP")
+    p = sub.add_parser("run", help="run a scenario on the rig and record it to MCAP",
+                       description=__doc__, epilog=exit_codes.EPILOG)
     p.add_argument("scenario", choices=sorted(SCENARIOS))
     p.add_argument("--seed", type=int, default=None,
                    help="world and sensor noise seed (default: the rig file's)")
@@ -33,7 +39,8 @@ def register(sub: Any) -> None:
     p.add_argument("--env", type=Path, default=rigfile.DEFAULT_PATH,
                    help="rig file (TOML; default: all emulated, hil/data/rig.toml)")
     p.add_argument("--out", type=Path, default=None,
-                   help="directory for the recording (default: the rig file's)")
+                   help="directory for the recording, DIR/SCENARIO-seedN.mcap (default: the rig file's)")
+    p.add_argument("--force", action="store_true", help="overwrite the recording if it exists")
     p.add_argument("--no-core", action="store_true",
                    help="do not start the core: a scripted master drives the drives")
     p.add_argument("--start-streams", action="store_true",
@@ -42,25 +49,25 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _name(out: Path, scenario: str, seed: int) -> Path:
-    n = 0
-    while (path := out / f"{scenario}-seed{seed}{f'-{n}' if n else ''}.mcap").exists():
-        n += 1
-    return path
+def _fail(message: object) -> None:
+    fail("run", message)
 
 
 def run(args: argparse.Namespace) -> int:
     try:
         spec = rigfile.load(args.env, seed=args.seed, duration=args.duration, realtime=args.realtime,
                             out=args.out, core=False if args.no_core else None)
-    except ConfigError as exc:
-        print(f"lead-hil run: {exc}", file=sys.stderr)
-        return 2
-    mcap = _name(spec.out, args.scenario, spec.seed)
-    with tempfile.TemporaryDirectory(prefix="lead-hil-rig-") as work, \
-            Rig(spec, SCENARIOS[args.scenario], Path(work), mcap) as rig:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: setattr(rig, "stopping", True))
+        mcap = claim(spec.out / f"{args.scenario}-seed{spec.seed}.mcap", args.force)
+    except (ConfigError, OutputExists) as exc:
+        _fail(exc)
+        return exit_codes.USAGE
+    return guarded("run", mcap, lambda interrupts: _run(args, spec, mcap, interrupts))
+
+
+def _run(args: argparse.Namespace, spec: rigfile.RigSpec, mcap: Path, interrupts: Interrupts) -> int:
+    with run_folder("rig") as work, Rig(spec, SCENARIOS[args.scenario], Path(work), mcap) as rig:
+        interrupts.arm(rig)
+        rig.watch.say = lambda line: print(line, flush=True)
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
         for name, where in rig.ports().items():
             print(f"{name}: {where}", flush=True)
@@ -73,19 +80,37 @@ def run(args: argparse.Namespace) -> int:
         try:
             report = rig.run()
         except StartUpError as exc:
-            print(f"lead-hil run: {exc}", file=sys.stderr)
-            return 1
-        if hosts is not None:
-            hosts.close()
+            _fail(exc)
+            _fail(f"the recording up to here is {mcap}")
+            return start_failed(rig)
+        finally:
+            if hosts is not None:
+                hosts.close()
+    return _summary(rig, report, mcap, core_toml, interrupts.signum)
+
+
+def _summary(rig: Rig, report: RunReport, mcap: Path, core_toml: Path, signum: int | None) -> int:
+    spec = rig.spec
     print(f"wrote {mcap} ({mcap.stat().st_size} bytes, {report.duration:.2f} s of world time, "
           f"{'real time' if spec.realtime else 'lockstep'})")
     print(f"wrote {core_toml} (the core's configuration for these ports)")
     print("device bytes: " + ", ".join(f"{k} {v}" for k, v in report.bytes_out.items()))
+    if spec.realtime:
+        print(f"real time: the loop fell at most {report.max_lateness * 1e3:.1f} ms behind the wall clock "
+              f"(at {report.max_lateness_at:.2f} s)")
     if rig.startup is not None:
         r = rig.startup.report
         print(f"core start-up: {r.wall:.1f} s, cycling from T_0 = {r.first_cycle:.3f} s of world time")
     if rig.core_exit is not None:
-        print(f"core: exit status {rig.core_exit}")
+        print(f"core: {how_it_ended(rig.core_exit)}")
+    if signum is not None:
+        _fail(f"interrupted at {report.duration:.2f} s of world time; the recording is finished")
+        return exit_codes.interrupted(signum)
     if report.core_timeouts:
-        print(f"the core did not answer {len(report.core_timeouts)} of {report.cycles_waited} cycles in time")
-    return 0
+        _fail(f"the core did not answer {len(report.core_timeouts)} of {report.cycles_waited} cycles in time")
+        return exit_codes.FAILED
+    if rig.core_exit not in (None, 0):
+        _fail(f"the core did not stop cleanly ({how_it_ended(rig.core_exit)}; its log: "
+              f"{mcap.with_suffix('.core.log')})")
+        return exit_codes.FAILED
+    return exit_codes.OK

@@ -1,0 +1,50 @@
+"""How `lead-hil run` and `lead-hil replay` end: every way out turned into one line on stderr and an
+exit status of hil.exit_codes, and a recording that holds nothing removed (hil.run_output)."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from hil import exit_codes
+from hil.interrupts import Interrupted, Interrupts
+from hil.recorder_process import RecorderError
+from hil.run_output import drop_if_empty
+from hil.run_watch import PeerDied
+
+if TYPE_CHECKING:
+    from hil.rig import Rig
+
+
+def fail(command: str, message: object) -> None:
+    print(f"lead-hil {command}: {message}", file=sys.stderr, flush=True)
+
+
+def start_failed(rig: Rig) -> int:
+    """The status of a run whose core did not start cycling: it died, or it was too slow."""
+    died = rig.core is not None and not rig.core.running()
+    return exit_codes.PEER_DIED if died else exit_codes.FAILED
+
+
+def guarded(command: str, mcap: Path, body: Callable[[Interrupts], int]) -> int:
+    """`body(interrupts)`'s status, with SIGINT/SIGTERM, a dead peer and a rig that could not be set up
+    (OSError: a port taken, a folder not writable) said in one line each."""
+    code = exit_codes.FAILED
+    try:
+        with Interrupts() as interrupts:
+            code = body(interrupts)
+    except Interrupted as exc:  # before the loop had begun: what was built has been closed
+        fail(command, f"{exc} before the {command} began")
+        code = exit_codes.interrupted(exc.signum)
+    except (PeerDied, RecorderError) as exc:
+        fail(command, exc)
+        code = exit_codes.PEER_DIED
+    except OSError as exc:
+        fail(command, exc)
+        code = exit_codes.USAGE
+    finally:
+        if code != exit_codes.OK and drop_if_empty(mcap):
+            fail(command, f"no recording kept: it ended before it recorded anything ({mcap} removed)")
+    return code
