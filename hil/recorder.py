@@ -219,9 +219,10 @@ class Recorder:
 
 def recover(damaged: str | Path, output: str | Path) -> int:
     """Copy every whole record of a recording cut short (a run killed outright, before its summary was
-    written) into a finished file that any MCAP reader opens; returns the number of messages saved."""
+    written) into a finished file that any MCAP reader opens, its metadata (the run's: scenario, seed,
+    which devices were emulated) included; returns the number of messages saved."""
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Schema
+    from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     saved = 0
@@ -242,6 +243,8 @@ def recover(damaged: str | Path, output: str | Path) -> int:
                     writer.add_message(channels[record.channel_id], record.log_time, record.data,
                                        record.publish_time, record.sequence)
                     saved += 1
+                elif isinstance(record, Metadata):
+                    writer.add_metadata(record.name, dict(record.metadata))
         except (McapError, EOFError, ValueError):
             pass  # the cut: everything before it is saved
         writer.finish()  # type: ignore[no-untyped-call]

@@ -1,6 +1,10 @@
 """A run's recording read back for replay and comparison: each serial port's chunks in the order they
 were written (host and device interleaved, as they happened), the Kinect's frames, the CAN frames with
-their bus and wire times, and the core's telemetry."""
+their bus and wire times, and the core's telemetry.
+
+A file that is not a finished recording is refused with a `RecordingError` that says what it is: not an
+MCAP file at all, or one cut short (a run killed before it wrote its summary: `lead-hil recover` saves
+what it has), rather than the MCAP reader's own errors, which name a record length or a magic number."""
 
 from __future__ import annotations
 
@@ -12,7 +16,9 @@ from typing import Any
 
 import numpy as np
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.writer import MCAP0_MAGIC
 from numpy.typing import NDArray
 
 from core.protocols import canopen as co
@@ -69,12 +75,49 @@ class Recording:
         last = cycling["first"] + (self.core_wait["cycles"] - 1) * cycling["period"]
         return float(last + lag + 0.002)  # its frames' wire times
 
+    def emulated(self) -> set[str] | None:
+        """The devices the recorded rig emulated, whose device side the recording holds (None: a
+        recording from before the rig said so)."""
+        names = self.metadata.get("run", {}).get("emulated")
+        return None if names is None else set(names.split())
+
     def master_frames(self) -> list[Frame]:
         """What the core (the bus master) put on the bus."""
         return [f for f in self.can if not f.from_node]
 
 
+class RecordingError(ValueError):
+    """The file cannot be read back as a finished recording; the message says why and what to do."""
+
+
+class CutShort(RecordingError):
+    """An MCAP file without its end: what `lead-hil recover` is for."""
+
+
+def check(path: str | Path) -> None:
+    """Raise RecordingError unless `path` starts and ends as a finished MCAP file does."""
+    with open(path, "rb") as f:
+        head = f.read(len(MCAP0_MAGIC))
+        size = f.seek(0, 2)
+        f.seek(max(0, size - len(MCAP0_MAGIC)))
+        tail = f.read()
+    if head != MCAP0_MAGIC:
+        raise RecordingError("not an MCAP recording (it does not begin with MCAP's magic bytes)")
+    if size < 2 * len(MCAP0_MAGIC) or tail != MCAP0_MAGIC:
+        raise CutShort(f"cut short: the run was killed before it finished the file; "
+                             f"`lead-hil recover {path}` copies every whole record into a finished one")
+
+
 def read(path: str | Path) -> Recording:
+    check(path)
+    try:
+        return _read(path)
+    except (McapError, EOFError) as exc:
+        raise RecordingError(f"damaged ({type(exc).__name__}: {exc}); `lead-hil recover {path}` may save "
+                             "its whole records") from exc
+
+
+def _read(path: str | Path) -> Recording:
     rec = Recording(Path(path))
     with open(path, "rb") as f:
         reader = make_reader(f)

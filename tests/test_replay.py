@@ -43,3 +43,8 @@ def test_a_replayed_run_agrees_with_its_recording_and_a_change_is_found(tmp_path
     d = compare(rec, tampered)
     assert d is not None and d.what == "bus" and d.index == i and d.t == frames[i].end
     assert compare(rec, rep, until=rec.answered_until(0.04)) is None
+    # its output is not overwritten silently (before: it was)
+    again = subprocess.run(lead_hil("replay", str(original)), capture_output=True, text=True, timeout=300,
+                           env=project_env())
+    assert again.returncode == 2 and "walk-seed0-replay.mcap exists: give --force" in again.stderr
+    assert recording.read(tmp_path / "walk-seed0-replay.mcap").cycles == rep.cycles

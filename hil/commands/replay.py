@@ -1,52 +1,81 @@
 """`lead-hil replay RECORDING`: the recording's device side played back to a fresh core process in
 lockstep (hil.replay), recorded again, and the core's outputs compared with the recorded ones.
-Exit status 0 if they agree, 1 at the first divergence (printed), 2 for an unusable recording."""
+Exit status 0 if they agree, 1 at the first divergence (printed), 2 for an unusable recording (a
+recording cut short: `lead-hil recover` it first) or an existing output without --force."""
 
 from __future__ import annotations
 
 import argparse
-import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from core.config import ConfigError
-from hil import recording, rigfile
+from hil import exit_codes, recording, rigfile
 from hil.core_config import core_env, write_core_config
 from hil.core_process import CoreProcess
+from hil.interrupts import Interrupts
 from hil.replay import ReplayRig, compare
+from hil.rigfile import RigSpec
+from hil.run_folder import run_folder
+from hil.run_outcome import fail, guarded, start_failed
+from hil.run_output import OutputExists, claim
 from hil.startup import StartUpError
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("replay", help="replay a recording's device bytes into a fresh core and compare")
+    p = sub.add_parser("replay", help="replay a recording's device bytes into a fresh core and compare",
+                       description=__doc__, epilog=exit_codes.EPILOG)
     p.add_argument("recording", type=Path, help="an MCAP file written by `lead-hil run` (lockstep)")
     p.add_argument("--env", type=Path, default=rigfile.DEFAULT_PATH, help="rig file (its clock and core)")
-    p.add_argument("--out", type=Path, default=None, help="directory for the replay's recording")
+    p.add_argument("--out", type=Path, default=None,
+                   help="directory for the replay's recording, NAME-replay.mcap (default: the recording's)")
+    p.add_argument("--force", action="store_true", help="overwrite the replay's recording if it exists")
     p.set_defaults(func=run)
+
+
+def _fail(message: object) -> None:
+    fail("replay", message)
+
+
+def missing_devices(rec: recording.Recording, spec: RigSpec) -> list[str]:
+    """The devices a replay would play (emulated in `spec`) whose device side `rec` does not hold."""
+    recorded = rec.emulated()
+    if recorded is None:
+        return []
+    return [name for name in spec.devices if spec.emulated(name) and name not in recorded]
 
 
 def run(args: argparse.Namespace) -> int:
     try:
-        rec = recording.read(args.recording)
-    except (OSError, ValueError) as exc:
-        print(f"lead-hil replay: {args.recording}: {exc}", file=sys.stderr)
-        return 2
-    if not rec.cycles:
-        print(f"lead-hil replay: {args.recording}: no /core/cycle telemetry: not a run with the core",
-              file=sys.stderr)
-        return 2
-    try:
         spec = rigfile.load(args.env, realtime=False, core=True)
     except ConfigError as exc:
-        print(f"lead-hil replay: {exc}", file=sys.stderr)
-        return 2
-    out = args.out or args.recording.parent
-    mcap = out / f"{args.recording.stem}-replay.mcap"
+        _fail(exc)
+        return exit_codes.USAGE
+    try:
+        rec = recording.read(args.recording)
+    except (OSError, recording.RecordingError) as exc:
+        _fail(f"{args.recording}: {exc}")
+        return exit_codes.USAGE
+    if missing := missing_devices(rec, spec):
+        _fail(f"{args.recording}: {', '.join(missing)} real in the recorded rig: the recording has not "
+              "their device side, and a replay plays every device (a mixed-rig replay is not supported)")
+        return exit_codes.USAGE
+    if not rec.cycles:
+        _fail(f"{args.recording}: no /core/cycle telemetry: not a run with the core")
+        return exit_codes.USAGE
+    try:
+        mcap = claim((args.out or args.recording.parent) / f"{args.recording.stem}-replay.mcap", args.force)
+    except OutputExists as exc:
+        _fail(exc)
+        return exit_codes.USAGE
+    return guarded("replay", mcap, lambda interrupts: _replay(rec, spec, mcap, interrupts))
+
+
+def _replay(rec: recording.Recording, spec: RigSpec, mcap: Path, interrupts: Interrupts) -> int:
     # the recorded run's length from its first cycle: the replay goes as far (its last answer included)
     duration = rec.cycles[-1]["t"] - rec.cycles[0]["t"] + spec.cycle_lag + 1.0 / 50
-    with tempfile.TemporaryDirectory(prefix="lead-hil-replay-") as work, \
-            ReplayRig(spec, rec, Path(work), mcap) as rig:
+    with run_folder("replay") as work, ReplayRig(spec, rec, Path(work), mcap) as rig:
+        interrupts.arm(rig)
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
         env = core_env(rig)
         log = mcap.with_suffix(".core.log")
@@ -54,10 +83,13 @@ def run(args: argparse.Namespace) -> int:
         try:
             rig.run(duration)
         except StartUpError as exc:
-            print(f"lead-hil replay: {exc}", file=sys.stderr)
-            return 1
+            _fail(exc)
+            return start_failed(rig)
+    if interrupts.signum is not None:
+        _fail(f"interrupted; what was replayed is in {mcap}")
+        return exit_codes.interrupted(interrupts.signum)
     replayed = recording.read(mcap)
-    print(f"replayed {args.recording} into {mcap}: {len(replayed.cycles)} of {len(rec.cycles)} cycles, "
+    print(f"replayed {rec.path} into {mcap}: {len(replayed.cycles)} of {len(rec.cycles)} cycles, "
           f"{len(replayed.master_frames())} of {len(rec.master_frames())} frames from the core")
     # the frames of the cycles both rigs waited for; what follows is each core's stop as its run ended
     until = min(rec.answered_until(spec.cycle_lag), replayed.answered_until(spec.cycle_lag))
@@ -65,6 +97,6 @@ def run(args: argparse.Namespace) -> int:
     if divergence is None:
         print("no divergence: the core's frames on the bus (bus times, ids, data) and every cycle's outputs "
               "and command agree")
-        return 0
+        return exit_codes.OK
     print(divergence)
-    return 1
+    return exit_codes.FAILED
