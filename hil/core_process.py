@@ -35,9 +35,11 @@ class CoreProcess:
         return "\n".join(text[-lines:])
 
     def stop(self, timeout: float = 10.0) -> int:
-        """SIGTERM, then SIGKILL after `timeout` s; the exit status (0: a clean stop)."""
+        """SIGTERM, then SIGKILL after `timeout` s; the exit status (0: a clean stop). A stopped core
+        (SIGSTOP, a debugger's) is continued, so that it can act on the SIGTERM."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
+            self.proc.send_signal(signal.SIGCONT)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:

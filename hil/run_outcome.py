@@ -35,8 +35,8 @@ def guarded(command: str, mcap: Path, body: Callable[[Interrupts], int]) -> int:
     try:
         with Interrupts() as interrupts:
             code = body(interrupts)
-    except Interrupted as exc:  # before the loop had begun: what was built has been closed
-        fail(command, f"{exc} before the {command} began")
+    except Interrupted as exc:  # where the rig stood (building, starting the core): it has been closed
+        fail(command, f"{exc} before the {command} could end in order; its recording is finished")
         code = exit_codes.interrupted(exc.signum)
     except (PeerDied, RecorderError) as exc:
         fail(command, exc)

@@ -1,11 +1,11 @@
 """The rig's watch over the processes a run waits on, and what it tells its user while it runs.
 
-A dead peer must end the run, not slow it: a lockstep rig whose core has died would wait out its
-cycle timeout at every cycle boundary (the tester's run crawled 1.3 s of world time in 3 min 43 s).
-`check` is called at every event of the rig's loop and looks about once per ms of wall time (a
-waitpid per process, a few us); it raises `PeerDied` naming the process, how it ended and, for the core,
-the last lines of its log.
-"""
+A dead peer must end the run, not slow it: a lockstep rig whose core has died would wait out its cycle
+timeout at every cycle boundary (the tester's run crawled 1.3 s of world time in 3 min 43 s). So must a
+core that lives but answers nothing (hung, stopped; or the hub that carries its frames gone):
+SILENT_CYCLES unanswered in a row end the run. `check` is called at every event of the rig's loop and
+looks about once per ms of wall time (a waitpid per process, a few us); it raises `PeerDied` naming the
+process, how it ended and, for the core, its log."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from hil.rig import Rig
 
 PROGRESS = 10.0  # s of wall time between progress lines
+SILENT_CYCLES = 5  # cycles in a row a living core may leave unanswered before the run is ended
 CHECK = 0.001  # s of wall time between looks
 
 
@@ -43,6 +44,8 @@ class RunWatch:
         self._next_progress = time.monotonic() + PROGRESS
         self._wall0 = time.monotonic()
         self._last = -1.0
+        self._answered = -1  # the core's answered cycles at the last look
+        self._timeouts_then = 0  # the cycle wait's timeouts when that count last moved
 
     def check(self) -> None:
         """Raise PeerDied if the core, the recorder's process or a delivery worker has ended; say the
@@ -57,6 +60,7 @@ class RunWatch:
             raise PeerDied(f"the core's process ended mid-run ({how_it_ended(status)}) at "
                            f"{rig.world.t:.3f} s of world time; its log {core.log}"
                            + (f" ends:\n{tail}" if tail else " is empty"))
+        self._silence(rig)
         if (status := rig.recorder.poll()) is not None:
             raise PeerDied(f"the recorder's process ended mid-run ({how_it_ended(status)}); "
                            f"{rig.mcap} is cut short: `lead-hil recover {rig.mcap}` saves what it has")
@@ -65,6 +69,19 @@ class RunWatch:
                 raise PeerDied(f"{d.name}'s delivery worker ended mid-run ({how_it_ended(status)})")
         if self.say is not None:
             self._progress(self.say)
+
+    def _silence(self, rig: Rig) -> None:
+        """A core that lives but answers no cycle (hung, stopped, or its frames lost on the way) would
+        make a lockstep rig wait out every cycle's timeout: SILENT_CYCLES in a row end the run."""
+        wait = rig.cycle_wait
+        if rig.core is None or wait is None:
+            return
+        if wait.answered != self._answered:
+            self._answered, self._timeouts_then = wait.answered, len(wait.timeouts)
+        elif (silent := len(wait.timeouts) - self._timeouts_then) >= SILENT_CYCLES:
+            raise PeerDied(f"the core (pid {rig.core.proc.pid}, alive) has answered none of the last "
+                           f"{silent} cycles within {rig.spec.core_timeout} s each, at {rig.world.t:.3f} s "
+                           f"of world time; its log: {rig.core.log}")
 
     def _progress(self, say: Callable[[str], None]) -> None:
         rig = self.rig

@@ -19,6 +19,7 @@ import pytest
 from conftest import lead_hil, project_env
 from hil import exit_codes, rigfile
 from hil.run_folder import clean_stale
+from hil.run_watch import SILENT_CYCLES
 
 
 def _start(*args: str) -> subprocess.Popen[str]:
@@ -100,6 +101,20 @@ def test_a_core_killed_mid_run_ends_the_run_within_a_cycle_timeout(tmp_path: Pat
 
 
 @pytest.mark.slow
+def test_a_core_that_lives_but_answers_nothing_ends_the_run(tmp_path: Path) -> None:
+    # a hung core (here: stopped) made the rig wait out 2 s at every cycle, for ever
+    proc = _start("--duration", "120", "--out", str(tmp_path))
+    _until(proc, r"core: cycling", timeout=240)
+    core = _core(proc.pid, timeout=10)
+    time.sleep(0.5)
+    os.kill(core, signal.SIGSTOP)
+    _, err = _wait(proc, 90)
+    assert proc.returncode == exit_codes.PEER_DIED, err
+    assert f"the core (pid {core}, alive) has answered none of the last {SILENT_CYCLES} cycles" in err, err
+    assert not Path(f"/proc/{core}").exists()  # continued and stopped by the rig's close
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_ends_the_run_with_its_status_and_removes_its_folder(tmp_path: Path, sig: int) -> None:
     proc = _start("--no-core", "--duration", "120", "--realtime", "--out", str(tmp_path))
@@ -123,7 +138,7 @@ def test_a_signal_before_the_loop_begins_still_cleans_up(tmp_path: Path) -> None
     proc.send_signal(signal.SIGTERM)
     _, err = _wait(proc, 60)
     assert proc.returncode == 128 + signal.SIGTERM, err
-    assert "interrupted by SIGTERM before the run began" in err and "Traceback" not in err, err
+    assert "interrupted by SIGTERM before the run could end in order" in err and "Traceback" not in err, err
     assert not _folder(lines).exists()
     assert not Path(f"/proc/{core}").exists()  # stopped, not left running on its own
 

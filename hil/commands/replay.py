@@ -85,6 +85,8 @@ def _replay(rec: recording.Recording, spec: RigSpec, mcap: Path, interrupts: Int
         except StartUpError as exc:
             _fail(exc)
             return start_failed(rig)
+        finally:
+            interrupts.settle()
     if interrupts.signum is not None:
         _fail(f"interrupted; what was replayed is in {mcap}")
         return exit_codes.interrupted(interrupts.signum)

@@ -84,6 +84,7 @@ def _run(args: argparse.Namespace, spec: rigfile.RigSpec, mcap: Path, interrupts
             _fail(f"the recording up to here is {mcap}")
             return start_failed(rig)
         finally:
+            interrupts.settle()
             if hosts is not None:
                 hosts.close()
     return _summary(rig, report, mcap, core_toml, interrupts.signum)
