@@ -2,7 +2,7 @@
 
 The recorder never reads a clock: every record carries the harness time it is given. Foxglove's
 well-known schemas (protobuf) are used where they exist; the harness's own records are JSON with a JSON
-schema. Chunks are small so that a run killed outright loses at most its last chunk.
+schema. A run killed outright loses at most its last chunk (`recover` saves the rest).
 """
 
 from __future__ import annotations
@@ -24,6 +24,11 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 PROFILE = "lead-hil"
+# A run's chunk size (bytes before compression). The writer keeps each chunk's index (1.4 kB) until the
+# summary: 256 KiB chunks (14.5 a second at 320x240) grew the recorder's process 6 MB in 4 min, 84 MB
+# an hour (bench/bench_soak.py); 4 MiB ones cost a sixteenth of that, and at most 4 MiB (< 1 s) is lost
+# if the recorder's process itself is killed.
+CHUNK_SIZE = 4 << 20
 
 SERIAL_SCHEMA = {
     "title": "lead_hil.SerialBytes",

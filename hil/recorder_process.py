@@ -27,7 +27,7 @@ from typing import Any
 
 from hil.child_env import checkout_env
 from hil.profile import Profile
-from hil.recorder import Recorder
+from hil.recorder import CHUNK_SIZE, Recorder
 
 BATCH = 64  # calls per message on the pipe: one write syscall each
 PIPE_SIZE = 1 << 20  # bytes: room for a few depth frames before the rig waits for the child
@@ -50,7 +50,7 @@ class RecorderProcess:
     from the rig's threads are queued in the order they are made. With `profile`, the time the calls
     take here counts as its "recorder" part."""
 
-    def __init__(self, output: Path, *, chunk_size: int = 256 * 1024, profile: Profile | None = None) -> None:
+    def __init__(self, output: Path, *, chunk_size: int = CHUNK_SIZE, profile: Profile | None = None) -> None:
         read_fd, write_fd = os.pipe()
         # above /proc/sys/fs/pipe-max-size it stays at the default size, which only costs waits
         with contextlib.suppress(OSError):

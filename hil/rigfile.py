@@ -15,6 +15,7 @@ from firmware_emulators.kinect import MODES as KINECT_MODES
 from firmware_emulators.mti import MODELS
 from hil.bus_listener import SHARED
 from hil.delivery import LEAD
+from hil.recorder import CHUNK_SIZE
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
 SERIAL_DEVICES = ("mti", "encoders", "laser", "stargazer")
@@ -138,7 +139,7 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0),
         core_start_at=core_sec.number("start_at", 1.0, min=0.0),
         out=Path(file_out if out is None else out),
-        chunk_size=rec.integer("chunk_size", 256 * 1024, min=1024),
+        chunk_size=rec.integer("chunk_size", CHUNK_SIZE, min=1024),
     )
     for sec in (world, clock, rec, core_sec, devs, top):
         sec.finish()
