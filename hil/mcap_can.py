@@ -15,6 +15,7 @@ from can.io.generic import MessageReader, MessageWriter
 from mcap.reader import make_reader
 
 from hil.recorder import Recorder
+from hil.recording import check
 
 
 class McapCanWriter(MessageWriter):
@@ -39,6 +40,8 @@ class McapCanReader(MessageReader):
 
     def __init__(self, file: str | Path | BinaryIO, **kwargs: Any) -> None:
         self._own = isinstance(file, str | Path)
+        if isinstance(file, str | Path):
+            check(file)  # a file cut short: say so and name `lead-hil recover`, not RecordLengthLimitExceeded
         self._file: BinaryIO = Path(file).open("rb") if isinstance(file, str | Path) else file  # noqa: SIM115
 
     def __iter__(self) -> Iterator[can.Message]:

@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import can
 import pytest
 
 from conftest import lead_hil, project_env
@@ -72,6 +73,11 @@ def test_a_killed_recording_points_to_recover_which_saves_it(killed: Path) -> No
     again = _cli("recover", str(killed))
     assert again.returncode == exit_codes.USAGE and "exists: give --force" in _one_line(again)
     assert _cli("recover", str(killed), "--force").returncode == 0
+
+
+def test_python_can_s_reader_says_the_same(killed: Path) -> None:
+    with pytest.raises(recording.CutShort, match="lead-hil recover"):
+        can.LogReader(killed)
 
 
 def test_a_truncated_file_is_cut_short(tmp_path: Path, killed: Path) -> None:
