@@ -7,8 +7,10 @@ import signal
 
 OK = 0  # the run went through and passed
 FAILED = 1  # it went through and did not pass: unanswered cycles, a replay's divergence, no start in time
-USAGE = 2  # nothing was run: a bad argument or rig file, an output that exists, an unusable recording
-PEER_DIED = 3  # a process the run waits on ended under it: the core, the recorder, a delivery worker
+USAGE = 2  # nothing was run: a bad argument or rig file, an output that exists, an unusable recording,
+# a rig that could not be set up (a port taken)
+PEER_DIED = 3  # a process the run waits on ended under it (the core, the recorder, a delivery worker), or
+# the core lives but answers no cycle
 
 
 def interrupted(signum: int) -> int:
@@ -17,7 +19,8 @@ def interrupted(signum: int) -> int:
 
 
 EPILOG = (f"exit status: {OK} passed, {FAILED} failed (unanswered cycles, a divergence, the core did not "
-          f"start cycling in time or did not stop cleanly), {USAGE} usage or input error (nothing run), "
-          f"{PEER_DIED} a process of the run died (the core, the recorder, a delivery worker), "
-          f"{interrupted(signal.SIGINT)} / {interrupted(signal.SIGTERM)} interrupted by SIGINT / SIGTERM "
-          "(the recording is still finished)")
+          f"start cycling in time or did not stop cleanly), {USAGE} usage, input or set-up error (a bad "
+          "rig file, an existing output without --force, an unusable recording, a port taken), "
+          f"{PEER_DIED} a process of the run died or stopped answering (the core, the recorder, a "
+          f"delivery worker), {interrupted(signal.SIGINT)} / {interrupted(signal.SIGTERM)} interrupted "
+          "by SIGINT / SIGTERM (the recording is still finished)")
