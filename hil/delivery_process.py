@@ -25,7 +25,7 @@ from hil.child_env import checkout_env
 from hil.delivery import PRIORITY, SPIN
 from hil.delivery_sink import SinkSpec
 from hil.delivery_wire import Message, Op, Wire
-from hil.run_watch import PeerDied
+from hil.run_watch import PeerDied, how_it_ended
 
 EXIT_WAIT = 5.0  # s the worker has to exit once its wire is closed
 
@@ -142,7 +142,16 @@ class DeliveryProcess:
         try:
             self._wire.send(msg)
         except OSError as exc:
-            raise PeerDied(f"{self.name}: the delivery worker exited") from exc
+            raise self.ended() from exc
+
+    def ended(self) -> PeerDied:
+        """The error for a worker that has gone: how it ended, once it has (its wire is closed)."""
+        status = None
+        if self.proc is not None:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                status = self.proc.wait(EXIT_WAIT)
+        how = "" if status is None else f" ({how_it_ended(status)})"
+        return PeerDied(f"the delivery worker of the {self.name} ended mid-run{how}")
 
     def _check(self) -> None:
         """Raise at once what the worker has said since (a failed write), or that it has gone."""
@@ -156,7 +165,7 @@ class DeliveryProcess:
         while not self._inbox:
             messages = self._wire.receive()
             if messages is None:
-                raise PeerDied(f"{self.name}: the delivery worker exited")
+                raise self.ended()
             self._inbox.extend(messages)
         return self._inbox.popleft()
 

@@ -28,6 +28,7 @@ from typing import Any
 from hil.child_env import checkout_env
 from hil.profile import Profile
 from hil.recorder import CHUNK_SIZE, Recorder
+from hil.run_watch import how_it_ended
 
 BATCH = 64  # calls per message on the pipe: one write syscall each
 PIPE_SIZE = 1 << 20  # bytes: room for a few depth frames before the rig waits for the child
@@ -59,6 +60,7 @@ class RecorderProcess:
             [sys.executable, "-m", "hil.recorder_process", str(read_fd), str(output), str(chunk_size)],
             pass_fds=[read_fd], env=checkout_env())
         os.close(read_fd)
+        self.output = output
         self._conn = Connection(write_fd, readable=False)
         self._batch: list[bytes] = []  # each call pickled when made: what is recorded is what was passed
         self._lock = threading.Lock()
@@ -73,6 +75,12 @@ class RecorderProcess:
         """The child's exit status once it has ended, else None (it ends only after `finish`)."""
         return self._proc.poll()
 
+    def ended(self, status: int | None) -> str:
+        """What to tell the user when the child has ended before `finish`."""
+        how = "still running" if status is None else how_it_ended(status)
+        return (f"the recorder's process ended mid-run ({how}); {self.output} is cut short: "
+                f"`lead-hil recover {self.output}` saves what it has")
+
     def _call(self, name: str, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
         with self._lock:
             if self.finished:
@@ -85,8 +93,8 @@ class RecorderProcess:
         batch, self._batch = self._batch, []
         try:
             self._conn.send_bytes(pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL))
-        except OSError as exc:  # the child has died: its traceback is on stderr
-            raise RecorderError(f"the recorder's process ended (exit status {self._proc.poll()})") from exc
+        except OSError as exc:  # the child has died: its traceback, if it had one, is on stderr
+            raise RecorderError(self.ended(self._proc.wait())) from exc
 
     def _timed(self, name: str, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
         if self._profile is None:

@@ -62,11 +62,10 @@ class RunWatch:
                            + (f" ends:\n{tail}" if tail else " is empty"))
         self._silence(rig)
         if (status := rig.recorder.poll()) is not None:
-            raise PeerDied(f"the recorder's process ended mid-run ({how_it_ended(status)}); "
-                           f"{rig.mcap} is cut short: `lead-hil recover {rig.mcap}` saves what it has")
+            raise PeerDied(rig.recorder.ended(status))
         for d in rig.deliveries:
-            if d.proc is not None and (status := d.proc.poll()) is not None:
-                raise PeerDied(f"{d.name}'s delivery worker ended mid-run ({how_it_ended(status)})")
+            if d.proc is not None and d.proc.poll() is not None:
+                raise d.ended()
         if self.say is not None:
             self._progress(self.say)
 

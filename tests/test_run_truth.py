@@ -101,6 +101,24 @@ def test_a_core_killed_mid_run_ends_the_run_within_a_cycle_timeout(tmp_path: Pat
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(("child", "extra", "said"), [
+    ("hil.recorder_process", (), "the recorder's process ended mid-run (killed by SIGKILL)"),
+    ("hil.delivery_worker", ("--realtime",), "the serial lines ended mid-run (killed by SIGKILL)"),
+])
+def test_a_dead_recorder_or_delivery_worker_ends_the_run_with_one_line(tmp_path: Path, child: str,
+                                                                         extra: tuple[str, ...],
+                                                                         said: str) -> None:
+    # before: a RecorderError / RuntimeError traceback, exit status 1
+    proc = _start("--no-core", *extra, "--duration", "120", "--out", str(tmp_path))
+    _until(proc, r"^kinect:", timeout=120)
+    time.sleep(2.0)
+    os.kill(next(p for p in _children(proc.pid) if child in _cmdline(p)), signal.SIGKILL)
+    _, err = _wait(proc, 60)
+    assert proc.returncode == exit_codes.PEER_DIED, err
+    assert said in err and "Traceback" not in err, err
+
+
+@pytest.mark.slow
 def test_a_core_that_lives_but_answers_nothing_ends_the_run(tmp_path: Path) -> None:
     # a hung core (here: stopped) made the rig wait out 2 s at every cycle, for ever
     proc = _start("--duration", "120", "--out", str(tmp_path))
