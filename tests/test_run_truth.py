@@ -63,11 +63,19 @@ def _cmdline(pid: int) -> str:
     return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
 
 
+def _running(pid: int) -> bool:
+    """Not ended (a zombie that its new parent has not reaped yet has ended)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
 def _core(rig: int, timeout: float) -> int:
     """The pid of the rig's core process, once it has started."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if found := [p for p in _children(rig) if " -m core " in _cmdline(p)]:
+        if found := [p for p in _children(rig) if " core --config " in _cmdline(p)]:
             return found[0]
         time.sleep(0.1)
     raise AssertionError("the rig started no core")
@@ -129,7 +137,7 @@ def test_a_core_that_lives_but_answers_nothing_ends_the_run(tmp_path: Path) -> N
     _, err = _wait(proc, 90)
     assert proc.returncode == exit_codes.PEER_DIED, err
     assert f"the core (pid {core}, alive) has answered none of the last {SILENT_CYCLES} cycles" in err, err
-    assert not Path(f"/proc/{core}").exists()  # continued and stopped by the rig's close
+    assert not _running(core)  # continued and stopped by the rig's close
 
 
 @pytest.mark.slow
@@ -158,7 +166,7 @@ def test_a_signal_before_the_loop_begins_still_cleans_up(tmp_path: Path) -> None
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "interrupted by SIGTERM before the run could end in order" in err and "Traceback" not in err, err
     assert not _folder(lines).exists()
-    assert not Path(f"/proc/{core}").exists()  # stopped, not left running on its own
+    assert not _running(core)  # stopped, not left running on its own
 
 
 @pytest.mark.slow
@@ -176,6 +184,20 @@ def test_a_killed_run_s_folder_is_removed_at_the_next_start(tmp_path: Path) -> N
         assert mine.exists()  # its owner (this test) is alive
     finally:
         mine.rmdir()
+
+
+@pytest.mark.slow
+def test_a_rig_killed_outright_takes_its_core_with_it(tmp_path: Path) -> None:
+    # before: the core ran on, orphaned, its ports gone quiet
+    proc = _start("--duration", "120", "--out", str(tmp_path))
+    _until(proc, r"core: cycling", timeout=240)
+    core = _core(proc.pid, timeout=10)
+    proc.kill()
+    _wait(proc, 30)
+    end = time.monotonic() + 15
+    while _running(core) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert not _running(core), "the core outlived its rig"
 
 
 @pytest.mark.slow
