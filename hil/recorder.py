@@ -2,7 +2,7 @@
 
 The recorder never reads a clock: every record carries the harness time it is given. Foxglove's
 well-known schemas (protobuf) are used where they exist; the harness's own records are JSON with a JSON
-schema. Chunks are small so that a run killed outright loses at most its last chunk.
+schema. A run killed outright loses at most its last chunk (`recover` saves the rest).
 """
 
 from __future__ import annotations
@@ -24,6 +24,11 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 PROFILE = "lead-hil"
+# A run's chunk size (bytes before compression). The writer keeps each chunk's index (1.4 kB) until the
+# summary: 256 KiB chunks (14.5 a second at 320x240) grew the recorder's process 6 MB in 4 min, 84 MB
+# an hour (bench/bench_soak.py); 4 MiB ones cost a sixteenth of that, and at most 4 MiB (< 1 s) is lost
+# if the recorder's process itself is killed.
+CHUNK_SIZE = 4 << 20
 
 SERIAL_SCHEMA = {
     "title": "lead_hil.SerialBytes",
@@ -219,9 +224,10 @@ class Recorder:
 
 def recover(damaged: str | Path, output: str | Path) -> int:
     """Copy every whole record of a recording cut short (a run killed outright, before its summary was
-    written) into a finished file that any MCAP reader opens; returns the number of messages saved."""
+    written) into a finished file that any MCAP reader opens, its metadata (the run's: scenario, seed,
+    which devices were emulated) included; returns the number of messages saved."""
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Schema
+    from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     saved = 0
@@ -242,6 +248,8 @@ def recover(damaged: str | Path, output: str | Path) -> int:
                     writer.add_message(channels[record.channel_id], record.log_time, record.data,
                                        record.publish_time, record.sequence)
                     saved += 1
+                elif isinstance(record, Metadata):
+                    writer.add_metadata(record.name, dict(record.metadata))
         except (McapError, EOFError, ValueError):
             pass  # the cut: everything before it is saved
         writer.finish()  # type: ignore[no-untyped-call]

@@ -26,8 +26,9 @@ from pathlib import Path
 from typing import Any
 
 from hil.child_env import checkout_env
+from hil.peer_died import how_it_ended
 from hil.profile import Profile
-from hil.recorder import Recorder
+from hil.recorder import CHUNK_SIZE, Recorder
 
 BATCH = 64  # calls per message on the pipe: one write syscall each
 PIPE_SIZE = 1 << 20  # bytes: room for a few depth frames before the rig waits for the child
@@ -50,7 +51,7 @@ class RecorderProcess:
     from the rig's threads are queued in the order they are made. With `profile`, the time the calls
     take here counts as its "recorder" part."""
 
-    def __init__(self, output: Path, *, chunk_size: int = 256 * 1024, profile: Profile | None = None) -> None:
+    def __init__(self, output: Path, *, chunk_size: int = CHUNK_SIZE, profile: Profile | None = None) -> None:
         read_fd, write_fd = os.pipe()
         # above /proc/sys/fs/pipe-max-size it stays at the default size, which only costs waits
         with contextlib.suppress(OSError):
@@ -59,6 +60,7 @@ class RecorderProcess:
             [sys.executable, "-m", "hil.recorder_process", str(read_fd), str(output), str(chunk_size)],
             pass_fds=[read_fd], env=checkout_env())
         os.close(read_fd)
+        self.output = output
         self._conn = Connection(write_fd, readable=False)
         self._batch: list[bytes] = []  # each call pickled when made: what is recorded is what was passed
         self._lock = threading.Lock()
@@ -68,6 +70,16 @@ class RecorderProcess:
     @property
     def pid(self) -> int:
         return self._proc.pid
+
+    def poll(self) -> int | None:
+        """The child's exit status once it has ended, else None (it ends only after `finish`)."""
+        return self._proc.poll()
+
+    def ended(self, status: int | None) -> str:
+        """What to tell the user when the child has ended before `finish`."""
+        how = "still running" if status is None else how_it_ended(status)
+        return (f"the recorder's process ended mid-run ({how}); {self.output} is cut short: "
+                f"`lead-hil recover {self.output}` saves what it has")
 
     def _call(self, name: str, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
         with self._lock:
@@ -81,8 +93,8 @@ class RecorderProcess:
         batch, self._batch = self._batch, []
         try:
             self._conn.send_bytes(pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL))
-        except OSError as exc:  # the child has died: its traceback is on stderr
-            raise RecorderError(f"the recorder's process ended (exit status {self._proc.poll()})") from exc
+        except OSError as exc:  # the child has died: its traceback, if it had one, is on stderr
+            raise RecorderError(self.ended(self._proc.wait())) from exc
 
     def _timed(self, name: str, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
         if self._profile is None:

@@ -33,6 +33,7 @@ from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.profile import Profile
 from hil.recorder_process import RecorderProcess
 from hil.rigfile import RigSpec
+from hil.run_watch import RunWatch
 from hil.scripted_master import Command
 from hil.startup import CoreSide, StartUp, StartUpError
 from hil.telemetry_sink import TelemetrySink
@@ -106,6 +107,7 @@ class Rig:
         self._side: CoreSide | None = None  # the core's side, as start-up sees it (with `stagger`)
         self.core_exit: int | None = None
         self.telemetry = (TelemetrySink(workdir / "telemetry.sock", self.recorder) if spec.core else None)
+        self.watch = RunWatch(self)  # a dead peer ends the run (hil.run_watch)
         try:
             self._build()
             if isinstance(self.clock, RealtimeClock):
@@ -116,6 +118,7 @@ class Rig:
         self.recorder.metadata("run", {"scenario": scenario.name, "seed": str(spec.seed),
                                        "rig": spec.file, "floor": spec.floor,
                                        "clock": "realtime" if spec.realtime else "lockstep",
+                                       "emulated": " ".join(n for n in spec.devices if spec.emulated(n)),
                                        "long_slice": self.slice_refused or f"{LONG_SLICE * 1e3:g} ms"})
         # The fault schedule is data, recorded with the run (none yet: the fault campaign comes later).
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
@@ -262,6 +265,7 @@ class Rig:
                 clock.advance(t)
             if (late := clock.lateness()) > report.max_lateness:
                 report.max_lateness, report.max_lateness_at = late, t - self.origin
+            self.watch.check()  # before any wait on a peer: a dead one ends the run here
             if self.gate is not None and t == t_cycle:
                 self.gate.answer()
                 continue

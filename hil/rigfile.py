@@ -14,6 +14,7 @@ from hil.arguments import DURATIONS, SEEDS, directory_problem
 from hil.delivery import LEAD
 from hil.devices import DEVICES
 from hil.devices.base import DeviceSpec
+from hil.recorder import CHUNK_SIZE
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
 
@@ -94,7 +95,7 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         # s of world time the devices run before the core starts (the world is stepped until then)
         core_start_at=core_sec.number("start_at", 1.0, min=0.0, max=60.0),
         out=Path(file_out if out is None else out),
-        chunk_size=rec.integer("chunk_size", 256 * 1024, min=1024, max=64 << 20),  # bytes: in memory
+        chunk_size=rec.integer("chunk_size", CHUNK_SIZE, min=1024, max=64 << 20),  # bytes: in memory
     )
     for sec in (world, clock, rec, core_sec, devs, top):
         sec.finish()
