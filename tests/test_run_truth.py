@@ -160,11 +160,14 @@ def test_a_signal_before_the_loop_begins_still_cleans_up(tmp_path: Path) -> None
     proc = _start("--duration", "120", "--out", str(tmp_path))
     lines = _until(proc, r"^core:", timeout=120)
     core = _core(proc.pid, timeout=120)  # its start-up (lockstep) is under way
-    time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
     _, err = _wait(proc, 60)
     assert proc.returncode == 128 + signal.SIGTERM, err
-    assert "interrupted by SIGTERM before the run could end in order" in err and "Traceback" not in err, err
+    assert "Traceback" not in err, err
+    # Start-up does not look for the signal, so the rig is unwound; should the start-up have ended first
+    # (a fast machine), the loop ends the run in order instead. Either way: one line, and nothing left.
+    assert ("interrupted by SIGTERM before the run could end in order" in err
+            or "lead-hil run: interrupted at " in err), err
     assert not _folder(lines).exists()
     assert not _running(core)  # stopped, not left running on its own
 
