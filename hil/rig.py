@@ -332,7 +332,7 @@ class Rig:
                 if isinstance(link, KinectLink):
                     link.last_frame_us = None  # start-up's frames were taken before `cycling` (StartUp)
         length = self.spec.duration if duration is None else duration
-        end = self.origin + length
+        end = self._end(self.origin + length)
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
         starting = self.core is not None and self.cycle_wait is None and self.startup is None
         if starting:
@@ -351,9 +351,7 @@ class Rig:
                 elif not self.core.running() or time.monotonic() > deadline:
                     raise StartUpError(f"the core did not start cycling (exit status "
                                        f"{self.core.proc.poll()}):\n{self.core.tail()}")
-            t_cycle = self._first_cycle + (self._next_cycle - 1) * self.period + self.spec.cycle_lag
-            if self.cycle_wait is None:
-                t_cycle = math.inf
+            t_cycle = self._boundary(self._next_cycle) if self.cycle_wait is not None else math.inf
             t = min(self.next_event_time(), t_cycle)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
@@ -390,6 +388,19 @@ class Rig:
                 "cycles": report.cycles_waited, "timeouts": report.core_timeouts,
                 "frame_gate_timeouts": self.frame_gate_timeouts})
         return report
+
+    def _boundary(self, cycle: int) -> float:
+        """When the lockstep rig waits for the core's answer to its `cycle`-th cycle (from 1): T_k + lag."""
+        return self._first_cycle + (cycle - 1) * self.period + self.spec.cycle_lag
+
+    def _end(self, until: float) -> float:
+        """A run's end. Waiting for the core, the last cycle boundary by `until`: nothing happens after the
+        last cycle waited for, so a recording's length is its number of cycles, and its replay, run for as
+        many, ends at the same event (from the core's telemetry it once waited for one more)."""
+        if self.cycle_wait is None:
+            return until
+        last = math.floor((until - self._boundary(1)) / self.period + 1e-6) + 1
+        return self._boundary(last) if last >= self._next_cycle else until
 
     def _start_held(self) -> bool:
         """The handle's start button, as the scenario's user presses it (only once the run has begun)."""

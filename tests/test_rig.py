@@ -247,14 +247,15 @@ def test_the_core_wait_reports_cycles_nobody_answered(tmp_path: Path) -> None:
     env = tmp_path / "wait.toml"
     env.write_text(rigfile.DEFAULT_PATH.read_text().replace("wait_for_core = false", "wait_for_core = true")
                    .replace("core_timeout = 2.0", "core_timeout = 0.01"))
-    spec = rigfile.load(env, duration=0.1, core=False)
+    spec = rigfile.load(env, duration=0.115, core=False)
     work = tmp_path / "work"
     work.mkdir()
     with Rig(spec, SCENARIO, work, tmp_path / "wait.mcap") as rig:
         assert rig.master is None  # the core is the master: the rig sends no commands of its own
         report = rig.run()
-    # boundaries T_k + cycle_lag (0.04 s) up to 0.1 s: k = 1, 2, 3
+    # boundaries T_k + cycle_lag (0.04 s) up to 0.115 s: k = 1, 2, 3; the run ends at the last one
     assert report.cycles_waited == 3 and report.core_timeouts == [1, 2, 3]
+    assert report.duration == pytest.approx(0.1, abs=1e-9)  # the world's last step: nothing after it
     assert json.loads(by_topic(tmp_path / "wait.mcap")["/rig/core_wait"][0][1])["timeouts"] == [1, 2, 3]
 
 
