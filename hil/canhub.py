@@ -208,6 +208,7 @@ class CanHub:
         self.hold = False
         self._held: list[tuple[int, int, int, bool, bytes]] = []  # (arrival number, sender, id, ext, data)
         self.arrivals = 0  # frames received from socket clients so far (each one's arrival number)
+        self.released = 0  # of those, how many the rig has released
         # called with (arrival number, sender, id, data)
         self.arrival_observers: list[Callable[[int, int, int, bytes], None]] = []
         self.last_arrival = -math.inf  # monotonic wall time of the last frame a socket client sent
@@ -281,6 +282,7 @@ class CanHub:
         with self._lock:
             n = len(self._held) if before is None else sum(1 for h in self._held if h[0] < before)
             held, self._held = self._held[:n], self._held[n:]
+            self.released += n
             now = self.now()
             for _, sender, can_id, extended, data in held:
                 self._submit(sender, can_id, extended, data, now)

@@ -386,7 +386,10 @@ class Rig:
             report.core_timeouts = list(self.cycle_wait.timeouts)
             self.recorder.json("/rig/core_wait", self.world.t, {
                 "cycles": report.cycles_waited, "timeouts": report.core_timeouts,
-                "frame_gate_timeouts": self.frame_gate_timeouts})
+                "frame_gate_timeouts": self.frame_gate_timeouts,
+                # the core's frames on the bus by the end: the start-up's and the cycles waited for (its
+                # later ones, released as it stops, share the last boundary's bus time)
+                "frames": None if self.hub is None else self.hub.released})
         return report
 
     def _boundary(self, cycle: int) -> float:
