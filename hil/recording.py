@@ -60,10 +60,15 @@ class Recording:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     core_wait: dict[str, Any] | None = None  # /rig/core_wait: the cycles the lockstep rig waited for
 
+    @property
+    def cycling(self) -> dict[str, Any] | None:
+        """The core's `cycling` event: its first cycle's time T_0 (`first`) and its `period`."""
+        return next((e for e in self.events if e.get("event") == "cycling"), None)
+
     def answered_until(self, lag: float) -> float:
         """Bus time up to which every frame of the core's belongs to a cycle the rig waited for (later
         ones were let go when the run ended); inf if that is not recorded."""
-        cycling = next((e for e in self.events if e.get("event") == "cycling"), None)
+        cycling = self.cycling
         if self.core_wait is None or cycling is None:
             return float("inf")
         last = cycling["first"] + (self.core_wait["cycles"] - 1) * cycling["period"]

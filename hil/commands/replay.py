@@ -41,10 +41,15 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"lead-hil replay: {exc}", file=sys.stderr)
         return 2
+    if rec.core_wait is None or rec.cycling is None:
+        print(f"lead-hil replay: {args.recording}: no /rig/core_wait or `cycling` event: not a lockstep "
+              "run with the core", file=sys.stderr)
+        return 2
     out = args.out or args.recording.parent
     mcap = out / f"{args.recording.stem}-replay.mcap"
-    # the recorded run's length from its first cycle: the replay goes as far (its last answer included)
-    duration = rec.cycles[-1]["t"] - rec.cycles[0]["t"] + spec.cycle_lag + 1.0 / 50
+    # the recorded run ended at the boundary of the last cycle its rig waited for (hil.rig): the replay
+    # waits for as many (the telemetry also has the cycles the core ran ahead, which nobody waited for)
+    duration = (rec.core_wait["cycles"] - 1) * rec.cycling["period"] + spec.cycle_lag
     with tempfile.TemporaryDirectory(prefix="lead-hil-replay-") as work, \
             ReplayRig(spec, rec, Path(work), mcap) as rig:
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
