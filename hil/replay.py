@@ -13,6 +13,7 @@ The world is not simulated: what the devices saw is in their bytes.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -204,7 +205,7 @@ class ReplayRig(Rig):
 
 @dataclass(frozen=True)
 class Divergence:
-    what: str  # "bus" (the core's frames) or "cycle" (its telemetry)
+    what: str  # "bus" (the core's frames), "cycle" (its telemetry) or "answered" (the cycles waited for)
     index: int
     t: float
     recorded: Any
@@ -219,19 +220,62 @@ CYCLE_KEYS = ("t", "k", "outputs", "command")  # what a cycle decided (not its C
 
 
 def compare(recorded: Recording, replayed: Recording, until: float = math.inf) -> Divergence | None:
-    """The first difference between the core's outputs in two recordings: its frames on the bus (bus
-    time, id, data) up to bus time `until`, and each cycle's outputs and command. A shorter side ends
-    the comparison."""
-    a, b = ([f for f in r.master_frames() if f.end <= until] for r in (recorded, replayed))
-    for i, (x, y) in enumerate(zip(a, b, strict=False)):
+    """The first difference between the core's outputs in two lockstep recordings, in what both rigs
+    waited for: its frames on the bus (bus time, id, data), those its rig had released by the run's end
+    (without that record, those up to bus time `until`); each cycle's outputs and command (the telemetry
+    also has cycles the core ran ahead, which the run's end cut short anywhere); then the cycles waited
+    for and which of them the core answered in time. Without the rigs' record of their waits, a shorter
+    side ends the comparison."""
+    (a, exact_a), (b, exact_b) = (_answered_frames(r, until) for r in (recorded, replayed))
+    wa, wb = _waits(recorded), _waits(replayed)
+    for i, (x, y) in enumerate(itertools.zip_longest(a, b)):
+        if x is None or y is None:
+            if exact_a and exact_b and wa == wb:  # as many cycles, but one core sent a frame more
+                return Divergence("bus", i, (x or y).end, _frame(x), _frame(y))
+            break  # the cycles waited for differ (below), or a shorter side ends it
         if (x.end, x.can_id, x.data) != (y.end, y.can_id, y.data):
             return Divergence("bus", i, min(x.end, y.end), _frame(x), _frame(y))
-    for i, (p, q) in enumerate(zip(recorded.cycles, replayed.cycles, strict=False)):
-        cp, cq = ({k: c.get(k) for k in CYCLE_KEYS} for c in (p, q))
+    n = min(len(wa), len(wb)) if wa is not None and wb is not None else math.inf
+    p, q = ([_decided(c) for c in r.cycles if c["k"] < n] for r in (recorded, replayed))
+    for i, (cp, cq) in enumerate(itertools.zip_longest(p, q) if n < math.inf else zip(p, q, strict=False)):
         if cp != cq:
-            return Divergence("cycle", i, float(min(p["t"], q["t"])), cp, cq)
+            return Divergence("cycle", i, float(min(c["t"] for c in (cp, cq) if c is not None)), cp, cq)
+    if wa is not None and wb is not None and wa != wb:
+        k = next(i for i, (x, y) in enumerate(itertools.zip_longest(wa, wb)) if x != y)
+        cycling = recorded.cycling or {"first": math.nan, "period": math.nan}
+        return Divergence("answered", k, cycling["first"] + k * cycling["period"],
+                          _waited(recorded), _waited(replayed))
     return None
 
 
-def _frame(f: Frame) -> str:
+def _answered_frames(r: Recording, until: float) -> tuple[list[Frame], bool]:
+    """The core's frames to compare, and whether they are exactly those its rig released for the start-up
+    and the cycles it waited for (the hub released them in the order they came)."""
+    frames = r.master_frames()
+    released = None if r.core_wait is None else r.core_wait.get("frames")
+    if released is None:
+        return [f for f in frames if f.end <= until], False
+    return frames[:released], True
+
+
+def _decided(cycle: dict[str, Any]) -> dict[str, Any]:
+    return {k: cycle.get(k) for k in CYCLE_KEYS}
+
+
+def _waits(r: Recording) -> list[bool] | None:
+    """Per cycle a lockstep rig waited for (the core's k from 0): whether the core answered it in time."""
+    if r.core_wait is None:
+        return None
+    late = set(r.core_wait["timeouts"])  # 1-based, as the rig counts them
+    return [n not in late for n in range(1, r.core_wait["cycles"] + 1)]
+
+
+def _waited(r: Recording) -> str:
+    assert r.core_wait is not None
+    return f"{r.core_wait['cycles']} cycles waited for, timed out on {r.core_wait['timeouts'] or 'none'}"
+
+
+def _frame(f: Frame | None) -> str:
+    if f is None:
+        return "none"
     return f"id 0x{f.can_id:03X} data {f.data.hex()} at {f.end:.6f} s"
