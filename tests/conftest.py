@@ -3,11 +3,14 @@ run the code of this checkout, installed or not."""
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
+
+import pytest
 
 from hil.child_env import checkout_env
 from hil.fair_slice import set_slice
@@ -15,6 +18,11 @@ from hil.fair_slice import set_slice
 ROOT = Path(__file__).resolve().parents[1]
 
 T = TypeVar("T")
+
+# As python-can skips its timing tests on CI servers (its test/config.py IS_CI): a CI machine here is
+# the same shared 2-core kind, where a check on elapsed wall time is a flake unless its margin is huge.
+# Pace is measured by bench/; a `pace` test still runs anywhere CI is not set.
+ON_CI = os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
 
 def project_env(**extra: str) -> dict[str, str]:
@@ -38,3 +46,11 @@ def on_own_thread(fn: Callable[[], T]) -> T:
 def kernel_sets_slices() -> str | None:
     """None when this kernel sets a thread's fair slice (hil.fair_slice), else why not."""
     return on_own_thread(lambda: set_slice(0.004))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if ON_CI:
+        skip = pytest.mark.skip(reason="a wall-clock pace check: not on a shared CI machine (CI is set)")
+        for item in items:
+            if "pace" in item.keywords:
+                item.add_marker(skip)

@@ -102,25 +102,40 @@ bus.shutdown()
 """
 
 
+@pytest.fixture(scope="module")
+def fast_sender() -> tuple[float, list[int], CanHub, MemoryRecorder]:
+    """A sender process at 8000 frames/s (2-byte frames: about 54 % of 1 Mbit/s), a receiver here: the
+    rate the sender kept, the payloads received in order, the hub and its record."""
+    with CanHub() as hub:
+        rec = MemoryRecorder()
+        hub.add_recorder(rec)
+        (b,) = join(hub, 1)
+        n = 8000
+        sender = subprocess.Popen([sys.executable, "-c", SENDER, str(hub.port), str(n), "8000"],
+                                  env=project_env(), stdout=subprocess.PIPE, text=True)
+        try:
+            got = drain(b, n, timeout=60)
+            out, _ = sender.communicate(timeout=60)
+        finally:
+            sender.kill()
+            b.shutdown()
+    return float(out), [int.from_bytes(m.data, "little") for m in got], hub, rec
+
+
 @pytest.mark.slow
-def test_lossless_and_in_order_at_8000_frames_per_second(hub: CanHub) -> None:
-    """A sender process at 8000 frames/s (2-byte frames: about 54 % of 1 Mbit/s), a receiver here."""
-    rec = MemoryRecorder()
-    hub.add_recorder(rec)
-    (b,) = join(hub, 1)
-    n = 8000
-    sender = subprocess.Popen([sys.executable, "-c", SENDER, str(hub.port), str(n), "8000"],
-                              env=project_env(), stdout=subprocess.PIPE, text=True)
-    try:
-        got = drain(b, n, timeout=30)
-        out, _ = sender.communicate(timeout=30)
-        assert float(out) > 7000  # the sender kept the pace
-        assert [int.from_bytes(m.data, "little") for m in got] == list(range(n))
-        assert hub.stats.relayed == n and len(rec.frames) == n
-        assert [f.fate for f in rec.frames] == [Fate.RELAYED] * n
-    finally:
-        sender.kill()
-        b.shutdown()
+def test_lossless_and_in_order_from_a_fast_sender(
+        fast_sender: tuple[float, list[int], CanHub, MemoryRecorder]) -> None:
+    _, got, hub, rec = fast_sender
+    assert got == list(range(8000))
+    assert hub.stats.relayed == 8000 and len(rec.frames) == 8000
+    assert [f.fate for f in rec.frames] == [Fate.RELAYED] * 8000
+
+
+@pytest.mark.slow
+@pytest.mark.pace
+def test_the_fast_sender_kept_8000_frames_per_second(
+        fast_sender: tuple[float, list[int], CanHub, MemoryRecorder]) -> None:
+    assert fast_sender[0] > 7000  # else the hub was not shown lossless at that rate
 
 
 def test_fault_hooks(hub: CanHub) -> None:

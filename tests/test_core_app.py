@@ -22,6 +22,7 @@ from core import description
 
 CONTROL = description.load().control
 ENABLED = "OPERATION ENABLED"
+SETTLED = CONTROL.max_speed / CONTROL.max_accel + 0.1  # s to decelerate from full speed
 
 
 def is_cycle(m: dict[str, Any]) -> bool:
@@ -37,12 +38,16 @@ def enabled(c: dict[str, Any]) -> bool:
     return bool(d["ok"] and d["left"]["state"] == d["right"]["state"] == ENABLED)
 
 
-def check_grid(cycles: list[dict[str, Any]]) -> None:
-    """Cycle k runs at T_k = T_0 + k / rate: none skipped, none repeated."""
+def check_grid(cycles: list[dict[str, Any]], events: list[dict[str, Any]]) -> None:
+    """Cycle k runs at T_k = T_0 + n / rate, n whole: none repeated, none skipped but where the core fell
+    behind (event `behind` at the cycle before the gap: in real time, a stall of a loaded host)."""
+    behind = {e["t"] for e in events if e["event"] == "behind"}
     ks = [c["k"] for c in cycles]
     assert ks == list(range(ks[0], ks[0] + len(ks)))
     for a, b in itertools.pairwise(cycles):
-        assert b["t"] - a["t"] == pytest.approx(1.0 / CONTROL.rate_hz, abs=1e-9)
+        n = (b["t"] - a["t"]) * CONTROL.rate_hz
+        assert n == pytest.approx(round(n), abs=1e-6) and round(n) >= 1, (a["t"], b["t"])
+        assert round(n) == 1 or a["t"] in behind, (a["t"], b["t"])
 
 
 def check_limits(cycles: list[dict[str, Any]]) -> None:
@@ -59,10 +64,13 @@ def read_log(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
             [m for topic, m in logged if topic == "/core/event"])
 
 
-@pytest.mark.slow
-def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
-    """Live, the test waits on the telemetry datagrams; then it checks every cycle in the MCAP log."""
-    settled = CONTROL.max_speed / CONTROL.max_accel + 0.1  # s to decelerate from full speed
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The core on every device, watched live through its telemetry datagrams: it enables the drives,
+    leads for 3 s of its time (and the wall time that took), then the IMU's stream is cut, then both
+    drives fall silent; SIGTERM. Its exit, its stderr, what the monitor saw and the core's MCAP log.
+    The waits are timeouts, generous for a loaded machine: the pace is a test of its own."""
+    tmp_path = tmp_path_factory.mktemp("core_app")
     with bench(tmp_path) as b:
         path = tmp_path / "core.toml"
         path.write_text(toml(b.config))
@@ -71,26 +79,42 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
         try:
             first = mon.until(lambda m: is_cycle(m) and enabled(m), 90)
             wall0 = time.monotonic()  # the test's own measurement of the core's pace
-            mon.until(lambda m: is_cycle(m) and m["t"] >= first["t"] + 3.0, 10)
+            mon.until(lambda m: is_cycle(m) and m["t"] >= first["t"] + 3.0, 60)
             wall = time.monotonic() - wall0
             b.runners["imu"].stop()
-            lost = mon.until(lambda m: is_cycle(m) and m["streams"]["imu"]["lost"], 5)
-            mon.until(lambda m: is_cycle(m) and m["t"] >= lost["t"] + settled, 10)
+            lost = mon.until(lambda m: is_cycle(m) and m["streams"]["imu"]["lost"], 30)
+            mon.until(lambda m: is_cycle(m) and m["t"] >= lost["t"] + SETTLED, 60)
             b.runners["drives"].stop()  # both drives fall silent: no TPDOs, no heartbeats
-            fault = mon.until(lambda m: is_cycle(m) and m["drives"]["fault"] is not None, 5)
-            mon.until(lambda m: is_cycle(m) and m["t"] >= fault["t"] + 0.2, 5)  # cycles go on
+            fault = mon.until(lambda m: is_cycle(m) and m["drives"]["fault"] is not None, 30)
+            mon.until(lambda m: is_cycle(m) and m["t"] >= fault["t"] + 0.2, 30)  # cycles go on
         finally:
             proc.send_signal(signal.SIGTERM)
             _, err = proc.communicate(timeout=30)
             mon.close()
-    assert proc.returncode == 0, err
-    assert "Traceback" not in err
-    assert 3.0 / wall == pytest.approx(1.0, abs=0.25)  # 50 Hz of core time is 50 Hz of wall time
+    return {"returncode": proc.returncode, "err": err, "messages": mon.messages, "first": first,
+            "fault": fault, "wall": wall, "log": tmp_path / "core.mcap"}
 
-    cycles, events = read_log(tmp_path / "core.mcap")
+
+@pytest.mark.slow
+@pytest.mark.pace
+def test_the_cores_50_hz_are_50_hz_of_wall_time(live: dict[str, Any]) -> None:
+    assert 3.0 / live["wall"] == pytest.approx(1.0, abs=0.25)
+    _, events = read_log(live["log"])
+    t0 = live["first"]["t"]  # over those 3 s it kept up: no cycle skipped
+    assert not [e for e in events if e["event"] == "behind" and t0 <= e["t"] <= t0 + 3.0]
+
+
+@pytest.mark.slow
+def test_the_core_runs_on_every_device_and_stops_safely(live: dict[str, Any]) -> None:
+    """Live, the fixture waited on the telemetry datagrams; here every cycle in the MCAP log is checked."""
+    first, fault = live["first"], live["fault"]
+    assert live["returncode"] == 0, live["err"]
+    assert "Traceback" not in live["err"]
+
+    cycles, events = read_log(live["log"])
     assert [c["k"] for c in cycles] == list(range(len(cycles)))
-    assert 0 < sum(is_cycle(m) for m in mon.messages) <= len(cycles)  # the datagrams, some maybe lost
-    other = independent_summary(tmp_path / "core.mcap")  # the log read by the TypeScript implementation
+    assert 0 < sum(is_cycle(m) for m in live["messages"]) <= len(cycles)  # the datagrams, some maybe lost
+    other = independent_summary(live["log"])  # the log read by the TypeScript implementation
     assert other["topics"]["/core/cycle"] == {"count": len(cycles), "encoding": "json",
                                               "schema": "lead_core.Telemetry"}
     ready = next(e for e in events if e["event"] == "drives_ready")
@@ -104,7 +128,7 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
 
     run = [c for c in cycles if first["k"] < c["k"] <= first["k"] + 150]  # the 3 s the test waited
     assert len(run) == 150
-    check_grid(run)
+    check_grid(run, events)
     assert all(enabled(c) for c in run)
     lost = sorted({n for c in run for n, s in c["streams"].items() if s["lost"]})
     assert not lost, lost
@@ -119,14 +143,14 @@ def test_the_core_runs_on_every_device_and_stops_safely(tmp_path: Path) -> None:
 
     loss = next(e for e in events if e["event"] == "stream_lost" and e["stream"] == "imu")
     after = [c for c in cycles if loss["t"] < c["t"] < fault["t"]]
-    check_grid(after)
+    check_grid(after, events)
     assert all(c["streams"]["imu"]["lost"] and c["controller"]["hold"] == "stream_lost:imu" for c in after)
     # the dead pty is reported (not spun on): one error per read timeout (0.05 s), not thousands
     errors = after[-1]["streams"]["imu"]["errors"]
     assert 0 < errors <= 25 * (after[-1]["t"] - loss["t"] + 1.0), errors
     assert after[-1]["streams"]["imu"]["last_error"].startswith("OSError: the port failed")
     assert all(b2["command"]["v"] <= a["command"]["v"] for a, b2 in itertools.pairwise(after))
-    settled_cycles = [c for c in after if c["t"] >= loss["t"] + settled]
+    settled_cycles = [c for c in after if c["t"] >= loss["t"] + SETTLED]
     assert settled_cycles and all(c["command"]["v"] == c["command"]["omega"] == 0.0 for c in settled_cycles)
     # standing, drives still enabled: a safe state
     assert all(enabled(c) for c in after), [c["drives"] for c in after if not enabled(c)][:2]

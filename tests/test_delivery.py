@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -82,7 +83,10 @@ def taken(port: PtyPort, timeout: float = 2.0) -> None:
         time.sleep(0.005)
 
 
-def test_each_write_reaches_the_host_in_deadline_order_never_before_its_time() -> None:
+@pytest.fixture(scope="module")
+def deadline_writes() -> tuple[bytes, np.ndarray, list[float]]:
+    """Sixty writes 10 ms apart, submitted out of order: what the host read, how late each write reached
+    it, and the worker's own lateness figures."""
     port = PtyPort()
     try:
         proc = host(port.slave_path)
@@ -98,11 +102,21 @@ def test_each_write_reaches_the_host_in_deadline_order_never_before_its_time() -
     finally:
         port.close()  # the host sees the line hang up (the worker has let its copy go)
     stream, marks = arrivals(proc)
-    assert stream == b"".join(b"<%02d>" % k for k in range(60))
     late = np.array([arrival_of(marks, 4 * k) - d for k, d in enumerate(deadlines)])
+    return stream, late, list(delivery.lateness)
+
+
+def test_each_write_reaches_the_host_in_deadline_order_never_before_its_time(
+        deadline_writes: tuple[bytes, np.ndarray, list[float]]) -> None:
+    stream, late, lateness = deadline_writes
+    assert stream == b"".join(b"<%02d>" % k for k in range(60))
     assert (late >= 0).all()  # never before its time (CLOCK_MONOTONIC is one clock for all processes)
-    assert np.median(late) < 0.002  # and the schedule is kept (in the median: the machine is shared)
-    assert len(delivery.lateness) == 60 and min(delivery.lateness) >= 0
+    assert len(lateness) == 60 and min(lateness) >= 0
+
+
+@pytest.mark.pace
+def test_the_writes_keep_their_schedule(deadline_writes: tuple[bytes, np.ndarray, list[float]]) -> None:
+    assert np.median(deadline_writes[1]) < 0.002  # in the median: the machine is shared
 
 
 def test_a_deadline_already_past_is_written_at_once_and_a_write_to_a_closed_port_is_reported() -> None:
@@ -294,8 +308,12 @@ def recorded(mcap: Path, topic: str) -> list[tuple[float, bytes]]:
                 for _s, ch, m in make_reader(f).iter_messages(log_time_order=True) if ch.topic == topic]
 
 
-@pytest.mark.slow
-def test_the_realtime_rig_delivers_each_mti_message_at_its_device_time(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def realtime_mti(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """A real-time run of 2 s (lead 0.03 s) with a host reading the MTi's pty: what the host
+    read, the chunks recorded, and how late each chunk's first byte reached the host after the wall time
+    of its device time."""
+    tmp_path = tmp_path_factory.mktemp("realtime_mti")
     env = tmp_path / "mixed.toml"
     env.write_text(MIXED.format(duration=2.0, out=tmp_path).replace('mode = "realtime"',
                                                                       'mode = "realtime"\nlead = 0.03'))
@@ -310,13 +328,24 @@ def test_the_realtime_rig_delivers_each_mti_message_at_its_device_time(tmp_path:
         taken(next(link.port for link in rig.links if link.name == "mti"))  # type: ignore[arg-type]
     stream, marks = arrivals(proc)
     chunks = recorded(tmp_path / "rt.mcap", "/serial/mti/device_to_host")
-    assert len(chunks) >= 130 and report.bytes_out["mti"] == len(stream)
-    assert stream == b"".join(d for _, d in chunks)  # the host got exactly the recorded bytes
-    ticks = np.diff([t for t, _ in chunks[-100:]])  # streaming: the recording keeps device time
-    assert np.allclose(ticks, 0.01, atol=1e-9)
     late, offset = [], 0
     for t, data in chunks:
         late.append(arrival_of(marks, offset) - (wall0 + t))
         offset += len(data)
-    assert min(late) >= 0  # no byte ahead of its device time, though the loop ran 20 ms ahead
-    assert np.median(late) < 0.005
+    return {"stream": stream, "chunks": chunks, "bytes_out": report.bytes_out["mti"], "late": late}
+
+
+@pytest.mark.slow
+def test_the_realtime_rig_delivers_each_mti_message_at_its_device_time(realtime_mti: dict[str, Any]) -> None:
+    stream, chunks = realtime_mti["stream"], realtime_mti["chunks"]
+    assert len(chunks) >= 130 and realtime_mti["bytes_out"] == len(stream)
+    assert stream == b"".join(d for _, d in chunks)  # the host got exactly the recorded bytes
+    ticks = np.diff([t for t, _ in chunks[-100:]])  # streaming: the recording keeps device time
+    assert np.allclose(ticks, 0.01, atol=1e-9)
+    assert min(realtime_mti["late"]) >= 0  # no byte ahead of its device time, though the loop ran 20 ms ahead
+
+
+@pytest.mark.slow
+@pytest.mark.pace
+def test_the_realtime_rig_keeps_the_mtis_schedule(realtime_mti: dict[str, Any]) -> None:
+    assert np.median(realtime_mti["late"]) < 0.005

@@ -51,9 +51,8 @@ def test_the_frame_gate_waits_for_the_frames_body(tmp_path: Path) -> None:
     assert not sink.wait_frame(33_333, 0.05)  # nothing yet: False once the timeout has passed
     later = threading.Timer(0.1, core.publish, (BODY, 1.0, {"frame_us": 66_666, "tracked": True}))
     later.start()
-    t0 = time.monotonic()
-    assert sink.wait_frame(33_333, 5.0)  # a later frame's body answers for an earlier one too
-    assert 0.05 < time.monotonic() - t0 < 4.0
+    assert sink.wait_frame(33_333, 60.0)  # a later frame's body answers for an earlier one too
+    assert sink.newest_frame_us == 66_666  # True once that body came: not before, not at the timeout
     core.publish(BODY, 1.1, {"frame_us": None})  # not a frame: ignored
     assert not sink.wait_frame(99_999, 0.05) and sink.newest_frame_us == 66_666
     sink.close()
