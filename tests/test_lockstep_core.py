@@ -8,11 +8,14 @@ import json
 import subprocess
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 from conftest import kernel_sets_slices, lead_hil, project_env
 from core.protocols import canopen as co
 from hil.fair_slice import LONG_SLICE
+
+pytestmark = pytest.mark.slow  # each a run of the core's process: 12-37 s on an idle machine, 60-70 s loaded
 
 COMMANDS = {co.RPDO_BASE[0] + 1, co.RPDO_BASE[0] + 2, co.SYNC_ID}  # what the core sends each cycle
 

@@ -8,6 +8,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from conftest import lead_hil, project_env
 from hil import recording
 from hil.recording import Chunk, Frame, Recording
@@ -59,6 +61,7 @@ def test_the_cycles_waited_for_are_compared_not_the_tail_the_run_cut_short() -> 
     assert d is not None and d.what == "bus" and d.index == 49 and d.recorded == "none"
 
 
+@pytest.mark.slow
 def test_a_replayed_run_agrees_with_its_recording_and_a_change_is_found(tmp_path: Path) -> None:
     argv = lead_hil("run", "walk", "--duration", "1.0", "--out", str(tmp_path))
     done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=project_env())
