@@ -23,7 +23,7 @@ import canopen
 
 from core.config import Section
 from core.description import RobotDescription
-from core.drivers.cia402 import ENABLE_OPERATION, QUICK_STOP, Cia402Client, DriveError, Feedback
+from core.drivers.cia402 import ENABLE_OPERATION, QUICK_STOP, SDO_TIMEOUT, Cia402Client, DriveError, Feedback
 
 EMCY_NAMES = {0x2310: "continuous over-current", 0x8611: "following error", 0x0000: "error reset"}
 
@@ -69,13 +69,14 @@ class DriveStatus:
 class DifferentialDrives:
     def __init__(self, network: canopen.Network, eds: str | Path, geometry: WheelGeometry, *,
                  left_node: int = 1, right_node: int = 2, left_sign: int = 1, right_sign: int = -1,
-                 heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2, feedback_cycles: int = 5) -> None:
+                 heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2, feedback_cycles: int = 5,
+                 sdo_timeout: float = SDO_TIMEOUT) -> None:
         """`*_sign`: +1 if the drive's positive direction drives its wheel forward. Decision: the right
         motor is mounted mirrored (-1), as on most differential bases."""
         self.network = network
         self.geometry = geometry
-        self.left = Cia402Client(network, left_node, str(eds))
-        self.right = Cia402Client(network, right_node, str(eds))
+        self.left = Cia402Client(network, left_node, str(eds), sdo_timeout=sdo_timeout)
+        self.right = Cia402Client(network, right_node, str(eds), sdo_timeout=sdo_timeout)
         self.signs = (left_sign, right_sign)
         self.heartbeat_ms = heartbeat_ms
         self.heartbeat_timeout = heartbeat_timeout
@@ -87,7 +88,7 @@ class DifferentialDrives:
     @classmethod
     def from_config(cls, sec: Section, description: RobotDescription) -> DifferentialDrives:
         """[drives] table: `can` (python-can options: interface, channel, ...), `eds`, node IDs, signs,
-        heartbeat. The bus is whatever python-can opens from those options."""
+        heartbeat, the SDO reply timeout. The bus is whatever python-can opens from those options."""
         options = bus_options(sec.table("can"))
         sign = {"forward": 1, "reverse": -1}
         directions = ("forward", "reverse")
@@ -98,7 +99,8 @@ class DifferentialDrives:
             right_sign=sign[sec.text("right_direction", "reverse", choices=directions)],
             heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=65535),
             heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.001),
-            feedback_cycles=sec.integer("feedback_cycles", 5, min=1))
+            feedback_cycles=sec.integer("feedback_cycles", 5, min=1),
+            sdo_timeout=sec.number("sdo_timeout", SDO_TIMEOUT, min=0.001))
         eds = sec.text("eds")
         sec.finish()  # every key checked before the bus is opened
         try:

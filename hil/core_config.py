@@ -58,6 +58,9 @@ def core_config(rig: Rig) -> dict[str, Any]:
         # devices', decides how long the wall clock sees the master silent
         cfg["timing"] = {"startup_timeout": spec.core_startup_timeout,
                          "master_timeout": max(10.0, spec.core_timeout)}
+        # and a drive's SDO reply comes when the rig has stepped to it: a loaded host held it past the
+        # 0.5 s default, and canopen's second request changed the frames on the bus (issue 13)
+        cfg["drives"]["sdo_timeout"] = max(10.0, spec.core_timeout)
     if rig.telemetry is not None:
         cfg["telemetry"] = {"socket": str(rig.telemetry.path)}
     return cfg

@@ -70,7 +70,8 @@ def open_drives(options: dict[str, object]) -> DifferentialDrives:
     network = canopen.Network(can.Bus(**options))
     network.connect()
     # looser than on the robot: the emulator is a Python process on a shared, loaded CI machine
-    return DifferentialDrives(network, EDS_PATH, GEOMETRY, heartbeat_timeout=0.3, feedback_cycles=10)
+    return DifferentialDrives(network, EDS_PATH, GEOMETRY, heartbeat_timeout=0.3, feedback_cycles=10,
+                              sdo_timeout=5.0)
 
 
 @pytest.fixture
@@ -211,12 +212,13 @@ def test_bus_off_of_the_drives_node_is_a_safe_stop(rig: tuple[CanHub, Core]) -> 
 def test_bus_and_settings_come_from_configuration(tmp_path: Path) -> None:
     with CanHub() as hub:
         cfg = tmp_path / "drives.toml"
-        cfg.write_text(f'[drives]\neds = "{EDS_PATH}"\nheartbeat_ms = 40\n'
+        cfg.write_text(f'[drives]\neds = "{EDS_PATH}"\nheartbeat_ms = 40\nsdo_timeout = 2.5\n'
                        f'[drives.can]\ninterface = "socketcand"\nhost = "127.0.0.1"\nport = {hub.port}\n'
                        'channel = "can0"\n')
         drives = DifferentialDrives.from_config(Section.load(cfg).table("drives"), description.load())
         try:
             assert drives.heartbeat_ms == 40 and drives.geometry == GEOMETRY
+            assert drives.left.node.sdo.RESPONSE_TIMEOUT == drives.right.node.sdo.RESPONSE_TIMEOUT == 2.5
             assert drives.network.bus.channel_info.startswith("socketcand on can0@127.0.0.1")
         finally:
             drives.close()

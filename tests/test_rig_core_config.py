@@ -52,3 +52,4 @@ def test_the_core_accepts_the_configuration_the_rig_writes(tmp_path, resolution:
     assert cfg.stargazer is not None and cfg.stargazer[0].port == ports["stargazer"]
     assert cfg.kinect is not None and cfg.kinect.source == "emu://kinect"
     assert f"{cfg.kinect.width}x{cfg.kinect.height}" == (resolution or "320x240")
+    assert cfg.drives.number("sdo_timeout", 0.0) >= 10.0  # lockstep: the rig decides when a reply comes

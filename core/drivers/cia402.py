@@ -57,9 +57,12 @@ class Feedback:
         return state_name(self.statusword)
 
 
+SDO_TIMEOUT = 0.5  # s of wall clock for an SDO reply (canopen sends the request once more after it)
+
+
 class Cia402Client:
     def __init__(self, network: canopen.Network, node_id: int, eds: str, *,
-                 transition_polls: int = 50, sdo_timeout: float = 0.5) -> None:
+                 transition_polls: int = 50, sdo_timeout: float = SDO_TIMEOUT) -> None:
         self.node_id = node_id
         self.node: Any = canopen.RemoteNode(node_id, eds)
         self.node.sdo.RESPONSE_TIMEOUT = sdo_timeout
