@@ -38,16 +38,17 @@ def enabled(c: dict[str, Any]) -> bool:
     return bool(d["ok"] and d["left"]["state"] == d["right"]["state"] == ENABLED)
 
 
-def check_grid(cycles: list[dict[str, Any]], events: list[dict[str, Any]]) -> None:
+def check_grid(cycles: list[dict[str, Any]], events: list[dict[str, Any]] | None) -> None:
     """Cycle k runs at T_k = T_0 + n / rate, n whole: none repeated, none skipped but where the core fell
-    behind (event `behind` at the cycle before the gap: in real time, a stall of a loaded host)."""
-    behind = {e["t"] for e in events if e["event"] == "behind"}
+    behind (event `behind` at the cycle before the gap: in real time, a stall of a loaded host). Events
+    None: the datagrams as a rig received them, which a loaded rig may have let the queue drop."""
+    behind = None if events is None else {e["t"] for e in events if e["event"] == "behind"}
     ks = [c["k"] for c in cycles]
     assert ks == list(range(ks[0], ks[0] + len(ks)))
     for a, b in itertools.pairwise(cycles):
         n = (b["t"] - a["t"]) * CONTROL.rate_hz
         assert n == pytest.approx(round(n), abs=1e-6) and round(n) >= 1, (a["t"], b["t"])
-        assert round(n) == 1 or a["t"] in behind, (a["t"], b["t"])
+        assert round(n) == 1 or behind is None or a["t"] in behind, (a["t"], b["t"])
 
 
 def check_limits(cycles: list[dict[str, Any]]) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from test_core_app import check_grid
 
 from conftest import kernel_sets_slices, lead_hil, project_env
 from core.protocols import canopen as co
@@ -80,7 +81,10 @@ def test_in_real_time_the_core_leads_without_a_fault(tmp_path: Path) -> None:
     assert done.returncode == 0 and "core: exit status 0" in done.stdout, done.stdout + done.stderr
     rec = _topics(tmp_path / "walk-seed0.mcap")
     cycles = [json.loads(d) for _, d in rec["/core/cycle"]]
-    assert len(cycles) >= 100  # 3 s at 50 Hz, less what a late start skipped
+    # through the 3 s at 50 Hz, on the grid, with gaps where it fell behind: its slow start, or a loaded
+    # host's stall (under load it once ran 97 cycles, and the queue dropped 2 datagrams; pace is bench/'s)
+    check_grid(cycles, None)
+    assert cycles[-1]["t"] - cycles[0]["t"] >= 2.5
     assert not [c["drives"]["fault"] for c in cycles if c["drives"]["fault"]]
     assert max(c["command"]["v"] for c in cycles) > 0.02
     # the rig's threads ran with the long slice (hil.fair_slice), the core's process with the default
