@@ -80,10 +80,10 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         try:
             first = mon.until(lambda m: is_cycle(m) and enabled(m), 90)
             wall0 = time.monotonic()  # the test's own measurement of the core's pace
-            mon.until(lambda m: is_cycle(m) and m["t"] >= first["t"] + 3.0, 60)
+            led = mon.until(lambda m: is_cycle(m) and m["t"] >= first["t"] + 3.0, 60)
             wall = time.monotonic() - wall0
-            b.runners["imu"].stop()
-            lost = mon.until(lambda m: is_cycle(m) and m["streams"]["imu"]["lost"], 30)
+            b.runners["imu"].stop()  # after `led` (an IMU a loaded host starved may have been lost before)
+            lost = mon.until(lambda m: is_cycle(m) and m["t"] > led["t"] and m["streams"]["imu"]["lost"], 30)
             mon.until(lambda m: is_cycle(m) and m["t"] >= lost["t"] + SETTLED, 60)
             b.runners["drives"].stop()  # both drives fall silent: no TPDOs, no heartbeats
             fault = mon.until(lambda m: is_cycle(m) and m["drives"]["fault"] is not None, 30)
@@ -93,7 +93,7 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
             _, err = proc.communicate(timeout=30)
             mon.close()
     return {"returncode": proc.returncode, "err": err, "messages": mon.messages, "first": first,
-            "fault": fault, "wall": wall, "log": tmp_path / "core.mcap"}
+            "led": led, "fault": fault, "wall": wall, "log": tmp_path / "core.mcap"}
 
 
 @pytest.mark.slow
@@ -148,7 +148,8 @@ def test_the_core_runs_on_every_device_and_stops_safely(live: dict[str, Any]) ->
     for c in whole:  # hold reasons come from the output rules while every stream is there
         assert c["controller"]["hold"] == c["outputs"]["reason"]
 
-    loss = next(e for e in events if e["event"] == "stream_lost" and e["stream"] == "imu")
+    loss = next(e for e in events if e["event"] == "stream_lost" and e["stream"] == "imu"
+                and e["t"] > live["led"]["t"])  # the IMU the test stopped
     after = [c for c in cycles if loss["t"] < c["t"] < fault["t"]]
     check_grid(after, events)
     assert all(c["streams"]["imu"]["lost"] and c["controller"]["hold"] == "stream_lost:imu" for c in after)
