@@ -14,9 +14,9 @@ import pytest
 from conftest import project_env
 from hil.openni2_folder import openni2_folder
 
-# A device thread enters OpenNI2 and ends; threads with larger stacks (they cannot reuse its cached stack)
-# then end too, so glibc's 40 MiB stack cache unmaps the oldest, the device thread's; then the main thread
-# calls OpenNI2, as the core's shutdown does when it closes the Kinect.
+# A device thread enters OpenNI2 and ends; threads with larger stacks (they cannot reuse its cached stack),
+# all alive at once, then end too, so glibc's 40 MiB stack cache unmaps the oldest, the device thread's;
+# then the main thread calls OpenNI2, as the core's shutdown does when it closes the Kinect.
 SCRIPT = textwrap.dedent("""
     import os, sys, threading, time
     from openni import openni2
@@ -36,9 +36,11 @@ SCRIPT = textwrap.dedent("""
     t.start()
     end([t])
     threading.stack_size(16 << 20)
-    others = [threading.Thread(target=lambda: None) for _ in range(8)]
+    go = threading.Event()  # all alive at once: each its own stack (one that ended first gave its own
+    others = [threading.Thread(target=go.wait) for _ in range(8)]  # to the next, under load)
     for o in others:
         o.start()
+    go.set()
     end(others)
     openni2.get_version()
     print("main thread called OpenNI2", flush=True)
