@@ -5,6 +5,7 @@ core has taken the link's last one (its /core/body message). Both waits time out
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -38,9 +39,17 @@ class CoreGate:
         for link in links:
             link.forget_awaited()  # start-up's frames were taken before `cycling` (hil.startup)
 
-    def boundary(self) -> float:
-        """When the rig waits for the next cycle's answer: T_k + cycle_lag."""
-        return self.first_cycle + (self.next_cycle - 1) * self.period + self.lag
+    def boundary(self, cycle: int | None = None) -> float:
+        """When the rig waits for the answer to its `cycle`-th cycle (from 1; default the next): T_k + lag."""
+        k = self.next_cycle if cycle is None else cycle
+        return self.first_cycle + (k - 1) * self.period + self.lag
+
+    def end(self, until: float) -> float:
+        """A run's end: the last cycle boundary by `until`. Nothing happens after the last cycle waited
+        for, so a recording's length is its number of cycles, and its replay, run for as many, ends at the
+        same event (from the core's telemetry it once waited for one more)."""
+        last = math.floor((until - self.boundary(1)) / self.period + 1e-6) + 1
+        return self.boundary(last) if last >= self.next_cycle else until
 
     def answer(self) -> None:
         """The core answers cycle k with its SYNC and RPDOs once its inputs are complete up to T_k, which
@@ -67,4 +76,7 @@ class CoreGate:
 
     def record(self) -> dict[str, Any]:
         return {"cycles": self.answered, "timeouts": list(self.cycles.timeouts),
-                "frame_gate_timeouts": self.frame_timeouts}
+                "frame_gate_timeouts": self.frame_timeouts,
+                # the core's frames on the bus by the end: the start-up's and the cycles waited for (its
+                # later ones, released as it stops, share the last boundary's bus time)
+                "frames": self.hub.released}

@@ -26,6 +26,7 @@ from pybullet_world import truth
 
 NAME = "drives"
 NODES = (1, 2)  # left, right (docs/can.md)
+LOCKSTEP_SDO_TIMEOUT = 10.0  # s of wall clock: the core's wait for an SDO reply in a lockstep rig
 
 
 def drive_loads(t: truth.WheelsTruth) -> tuple[float, float]:
@@ -205,7 +206,12 @@ class Drives(Device):
         b.bus = ReplayBus(hub, replayed)
 
     def core_section(self, spec: DeviceSpec, where: Any, lockstep: bool) -> tuple[str, dict[str, Any]]:
-        return NAME, {"eds": str(EDS_PATH), "left_node": NODES[0], "right_node": NODES[1], "can": where}
+        table = {"eds": str(EDS_PATH), "left_node": NODES[0], "right_node": NODES[1], "can": where}
+        if lockstep:
+            # a drive's SDO reply comes when the rig has stepped to it: a loaded host held it past the
+            # core's 0.5 s default, and canopen's second request changed the frames on the bus
+            table["sdo_timeout"] = LOCKSTEP_SDO_TIMEOUT
+        return NAME, table
 
 
 DEVICE = Drives()
