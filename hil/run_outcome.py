@@ -45,6 +45,6 @@ def guarded(command: str, mcap: Path, body: Callable[[Interrupts], int]) -> int:
         fail(command, exc)
         code = exit_codes.USAGE
     finally:
-        if code != exit_codes.OK and drop_if_empty(mcap):
-            fail(command, f"no recording kept: it ended before it recorded anything ({mcap} removed)")
+        if code != exit_codes.OK:
+            drop_if_empty(mcap)  # a run that recorded nothing leaves no file (its error said why)
     return code

@@ -72,7 +72,8 @@ def test_the_laser_port_of_a_rig_in_use_is_one_line(tmp_path: Path) -> None:
         env.write_text(text.replace(usb, f'transport = "ethernet"\ntcp_port = {port}', 1))
         code, line = fails("run", "walk", "--env", str(env), "--no-core", "--duration", "0.1",
                            "--out", str(tmp_path))
-    assert (code, line) == (1, f"lead-hil run: cannot listen on TCP 127.0.0.1:{port}: Address already in use")
+    # a set-up error (hil/exit_codes.py), one line
+    assert (code, line) == (2, f"lead-hil run: cannot listen on TCP 127.0.0.1:{port}: Address already in use")
 
 
 def test_a_second_laser_on_the_same_port_is_one_line() -> None:
