@@ -35,7 +35,7 @@ import canopen  # noqa: E402
 from core import description  # noqa: E402
 from core.drives import DifferentialDrives, WheelGeometry  # noqa: E402
 from firmware_emulators.cia402 import EDS_PATH  # noqa: E402
-from hil.canhub import CanHub, Fate, MemoryRecorder, bus_config  # noqa: E402
+from hil.canbus.hub import CanHub, Fate, MemoryRecorder, bus_config  # noqa: E402
 
 CLIENT = r"""
 import json, struct, sys, time, threading, logging, can

@@ -17,7 +17,7 @@ from firmware_emulators.kinect import DepthTruth, KinectEmulator, noise_draws, s
 from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 
 
 def ramp(t: float, mode: Mode) -> DepthTruth:

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hil import rigfile
 from hil.core_config import core_env, write_core_config
-from hil.core_process import CoreProcess
+from hil.coreside.process import CoreProcess
 from hil.openni2_folder import openni2_folder
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
@@ -43,15 +43,15 @@ TICK = os.sysconf("SC_CLK_TCK")
 class Result:
     size: str
     duration: float  # s of world time in the scenario part
-    startup_wall: float  # s: rig.run up to the core's first cycle (power-on and hil.startup)
-    startup_core: float  # s: hil.startup's own report (the core's first byte to `cycling`)
+    startup_wall: float  # s: rig.run up to the core's first cycle (power-on and hil.coreside.startup)
+    startup_core: float  # s: hil.coreside.startup's own report (the core's first byte to `cycling`)
     wall: float  # s of the scenario part
     seconds: dict[str, float]  # profile parts over the scenario part
     cpu_seconds: dict[str, float]  # the same parts' CPU time of the rig's thread
     rig_cpu: float  # s of CPU of the rig's process (every thread) over the scenario part
     loop_cpu: float  # s of CPU of the rig's own thread (the loop) over the scenario part
     core_cpu: float  # s of CPU of the core's process over the scenario part
-    recorder_cpu: float  # s of CPU of the recorder's process (hil.recorder_process) over the scenario part
+    recorder_cpu: float  # s of CPU of the recorder's process (hil.recording.process) over the scenario part
     cycles: int
     timeouts: int
     stopped: dict[str, Any] | None  # the core's `stopped` event

@@ -36,7 +36,7 @@ from core.protocols import xbus_mtdata as mtdata
 from core.protocols import xbus_mtdata2 as mtdata2
 from firmware_emulators.encoder_board import EncoderBoard
 from firmware_emulators.mti import MtiEmulator
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 from hil.realtime import run_serial_realtime
 
 SECONDS = 10.0

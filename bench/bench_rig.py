@@ -5,7 +5,7 @@
    hil.profile, exclusive times) in the median run, at each --depth size.
 2. Real time: the MTi's period as a host process sees it (wall time of each MTData message's arrival
    at the pty's other end, first second of measurement skipped): median period, p50/p90/p99/max of
-   |period - 10 ms|. For the rig with its delivery (the loop `lead` ahead, hil.delivery_process's
+   |period - 10 ms|. For the rig with its delivery (the loop `lead` ahead, hil.delivery.process's
    worker processes sending each emission at its device time), the old way (no lead, the loop sleeps to
    each event and writes when it gets there), the MTi alone under hil.realtime (a worker too); each with
    the host an ordinary process and under SCHED_FIFO (the host's own wake-ups are part of what it sees);
@@ -38,10 +38,10 @@ from firmware_emulators.mti import MtiEmulator
 from hil import rigfile
 from hil.child_env import checkout_env
 from hil.clock import RealtimeClock
+from hil.delivery.fair_slice import kernel_default
 from hil.devices import start_streams
 from hil.devices.kinect import MODE as KINECT_MODE
-from hil.fair_slice import kernel_default
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 from hil.realtime import run_serial_realtime
 from hil.rig import Rig, RunReport
 from hil.scenarios.walk import SCENARIO

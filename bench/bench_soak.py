@@ -43,7 +43,7 @@ GROWTH_30MIN = 20.0  # MB per process over 30 min (issue 16)
 GROWTH_FLOOR = 3.0  # MB: the least bound, for a short run (arenas and the recorder's chunk buffer come and
 # go a few MB at a time: the recorder +1.1 / +1.6 MB in two 30 s runs, -0.2 MB over 4 min)
 OFFSET_SPREAD = 0.002  # s: a device's rig-minus-device offset may move by its line time and tick, no more
-ROLES = {"core": " core --config ", "recorder": "hil.recorder_process"}  # in their command lines
+ROLES = {"core": " core --config ", "recorder": "hil.recording.process"}  # in their command lines
 
 
 @dataclass

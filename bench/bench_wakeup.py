@@ -1,10 +1,10 @@
 """The machine's floor for device timing: how late a bare loop that wakes every 10 ms really wakes up.
 
 Ways of waiting, all in this one process, run in turns of 2 s (so the machine's load falls on each
-alike): sleep alone or sleep and spin the last 0.3 ms (hil.delivery.wait_until), as an ordinary thread
+alike): sleep alone or sleep and spin the last 0.3 ms (hil.delivery.timing.wait_until), as an ordinary thread
 (SCHED_OTHER) or under SCHED_FIFO; and the FIFO waiter while another thread of the process is busy in
 Python (as the rig's loop is), with Python's default 5 ms switch interval and with 0.2 ms (what the
-rig's writer thread used before the writes moved to a process of their own, hil.delivery_process).
+rig's writer thread used before the writes moved to a process of their own, hil.delivery.process).
 Prints lateness p50/p90/p99/max per way and each p99 as a ratio of the ordinary sleep's; then the
 gaps a FIFO thread that only spins sees in its own clock reads (the CPU taken from the whole machine).
 """
@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hil.delivery import realtime_priority, wait_until
+from hil.delivery.timing import realtime_priority, wait_until
 
 PERIOD = 0.01
 TURN = 2.0  # s per way per round

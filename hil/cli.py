@@ -10,8 +10,8 @@ from typing import NoReturn
 
 import hil.commands
 from core.config import ConfigError
-from hil.pty import LinkError
-from hil.tcp import ListenError
+from hil.ports.pty import LinkError
+from hil.ports.tcp import ListenError
 
 
 class OneLineParser(argparse.ArgumentParser):

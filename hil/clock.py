@@ -3,7 +3,7 @@ reads time from it; only the rig advances it.
 
 - `LockstepClock`: time is whatever the rig last set; advancing never waits.
 - `RealtimeClock`: the same, but `advance(t)` first waits until the wall clock reaches t - lead: the loop
-  runs `lead` ahead, and a delivery worker (hil.delivery_process) puts each emission on its port at
+  runs `lead` ahead, and a delivery worker (hil.delivery.process) puts each emission on its port at
   `wall(t)` of its own device time, so the loop's pace needs no precision and a slow step does not
   delay a write.
 """

@@ -12,7 +12,7 @@ from pathlib import Path
 from core.drivers.kinect import KinectDriver, KinectError
 from firmware_emulators.kinect import FPS, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode, decode_frame
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 
 # (harness time s, mode) -> the scene's true depth, at the mode's size or the native 640x480
 Truth = Callable[[float, Mode], DepthTruth]

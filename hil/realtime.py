@@ -1,6 +1,6 @@
 """Real-time runners for benches, paced by the wall clock: a serial emulator on a byte transport, CAN
 emulators on a python-can bus. The serial runner works as the rig does in real time: it steps the
-device `lead` ahead of the wall clock and a delivery worker (hil.delivery_process) sends each emission
+device `lead` ahead of the wall clock and a delivery worker (hil.delivery.process) sends each emission
 at its own device time."""
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import can
 
 from firmware_emulators.can_device import CanDevice, CanFrame
 from firmware_emulators.serial_device import SerialDevice
-from hil.delivery import LEAD
-from hil.delivery_process import DeliveryProcess
-from hil.port import Port
+from hil.delivery.process import DeliveryProcess
+from hil.delivery.timing import LEAD
+from hil.ports.port import Port
 
 MAX_CATCH_UP = 1000  # missed device events replayed per wake-up, at most
 

@@ -6,7 +6,7 @@ has sent as many bytes as it had sent before that chunk in the recording (a repl
 its command); the Kinect's recorded depth images are encoded again as the emulator's frames, after the
 host's mode request; the drives' recorded frames (TPDOs, SDO replies, heartbeats) go on the bus at their
 recorded times, each once the master has put on the bus as many frames as it had before it. Everything
-else is the lockstep rig's (hil.rig, hil.startup): the same hub, clock, cycle boundaries and start-up
+else is the lockstep rig's (hil.rig, hil.coreside.startup): the same hub, clock, cycle boundaries and start-up
 rule, so a core that behaves as the recorded one answers with the same frames at the same bus times.
 The world is not simulated: what the devices saw is in their bytes.
 """
@@ -20,8 +20,8 @@ from typing import Any
 
 from hil.devices import DEVICES
 from hil.devices.base import Build
-from hil.recorder import Records
-from hil.recording import Frame, Recording
+from hil.recording.reader import Frame, Recording
+from hil.recording.writer import Records
 from hil.rig import Rig, Scenario
 from hil.rigfile import RigSpec
 from hil.truth_cache import TruthCache

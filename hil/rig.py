@@ -21,22 +21,22 @@ from typing import Any
 
 from core import description
 from core.description import RobotDescription
-from hil.bus_listener import BusListener
-from hil.canhub import CanHub, bus_config
+from hil.canbus.hub import CanHub, bus_config
+from hil.canbus.listener import BusListener
+from hil.canbus.scripted_master import Command
 from hil.clock import LockstepClock, RealtimeClock
-from hil.core_gate import CoreGate
-from hil.core_process import CoreProcess
-from hil.delivery_process import DeliveryProcess
+from hil.coreside.gate import CoreGate
+from hil.coreside.process import CoreProcess
+from hil.coreside.startup import CoreSide, StartUp, StartUpError
+from hil.coreside.telemetry_sink import TelemetrySink
+from hil.delivery.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
+from hil.delivery.process import DeliveryProcess
 from hil.devices.base import Build, Bus
 from hil.devices.link import SerialLink, on_time
-from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.profile import Profile
-from hil.recorder_process import RecorderProcess
+from hil.recording.process import RecorderProcess
 from hil.rigfile import RigSpec
 from hil.run_watch import RunWatch
-from hil.scripted_master import Command
-from hil.startup import CoreSide, StartUp, StartUpError
-from hil.telemetry_sink import TelemetrySink
 from hil.truth_cache import TruthCache
 from hil.world_stage import Stage, WorldStage
 from pybullet_world.policy import UserPolicy
@@ -77,7 +77,7 @@ class Rig:
         self.profile = Profile()
         self.clock = RealtimeClock(spec.lead) if spec.realtime else LockstepClock()
         # real time: a kernel worker that hands a pty's bytes to its reader preempts the rig's busy
-        # threads (and the children started below, which inherit the slice) at once (hil.fair_slice)
+        # threads (and the children started below, which inherit the slice) at once (hil.delivery.fair_slice)
         self.slice_refused = set_slice(LONG_SLICE) if spec.realtime else "lockstep"
         mcap.parent.mkdir(parents=True, exist_ok=True)
         self.mcap = mcap
@@ -172,7 +172,7 @@ class Rig:
     def attach_core(self, start: Callable[[], CoreProcess]) -> None:
         """How to start the core's process on this rig's configuration; `run` starts it at the rig
         file's core.start_at (the devices were switched on at 0, as on the robot) and, in lockstep,
-        runs its start-up (hil.startup) before the first cycle."""
+        runs its start-up (hil.coreside.startup) before the first cycle."""
         self._start_core = start
 
     def next_event_time(self) -> float:
@@ -203,7 +203,7 @@ class Rig:
         """Run until world time `origin + duration` (default: the rig file's duration), every event up to
         it included; a later call goes on from there. `origin` is 0 without a core, else the time at
         which the scenario begins: the core's first cycle in lockstep, its start in real time. A core
-        is started at core.start_at; in lockstep its start-up comes first (hil.startup), then the rig
+        is started at core.start_at; in lockstep its start-up comes first (hil.coreside.startup), then the rig
         waits at each of the core's cycle boundaries for its answer."""
         clock, prof = self.clock, self.profile
         if not self._warm:

@@ -11,10 +11,10 @@ from pathlib import Path
 
 from core.config import Section
 from hil.arguments import DURATIONS, SEEDS, directory_problem
-from hil.delivery import LEAD
+from hil.delivery.timing import LEAD
 from hil.devices import DEVICES
 from hil.devices.base import DeviceSpec
-from hil.recorder import CHUNK_SIZE
+from hil.recording.writer import CHUNK_SIZE
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
 

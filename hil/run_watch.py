@@ -16,12 +16,12 @@ from typing import TYPE_CHECKING, Protocol
 from hil.peer_died import PeerDied, how_it_ended
 
 if TYPE_CHECKING:
-    from hil.core_gate import CoreGate
-    from hil.core_process import CoreProcess
-    from hil.delivery_process import DeliveryProcess
-    from hil.recorder_process import RecorderProcess
+    from hil.coreside.gate import CoreGate
+    from hil.coreside.process import CoreProcess
+    from hil.coreside.telemetry_sink import TelemetrySink
+    from hil.delivery.process import DeliveryProcess
+    from hil.recording.process import RecorderProcess
     from hil.rigfile import RigSpec
-    from hil.telemetry_sink import TelemetrySink
     from pybullet_world.world import World
 
 PROGRESS = 10.0  # s of wall time between progress lines

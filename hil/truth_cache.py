@@ -7,7 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from hil.profile import Profile
-from hil.recorder import Records
+from hil.recording.writer import Records
 
 
 class TruthCache:

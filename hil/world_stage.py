@@ -12,7 +12,7 @@ from core.description import RobotDescription
 from core.rotations import matrix_to_quat
 from hil.devices import DEVICES
 from hil.devices.base import Build
-from hil.recorder import Records
+from hil.recording.writer import Records
 from hil.rigfile import RigSpec
 from hil.truth_cache import TruthCache
 from pybullet_world.policy import UserPolicy

@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from conftest import lead_hil, project_env
-from hil.canhub import CanHub, MemoryRecorder, bus_config
+from hil.canbus.hub import CanHub, MemoryRecorder, bus_config
 
 # python-can's socketcand client warns whenever TCP splits a frame: noise, not an error
 logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)

@@ -12,7 +12,7 @@ from typing import TypeVar
 from hypothesis import settings
 
 from hil.child_env import checkout_env
-from hil.fair_slice import set_slice
+from hil.delivery.fair_slice import set_slice
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,5 +43,5 @@ def on_own_thread(fn: Callable[[], T]) -> T:
 
 
 def kernel_sets_slices() -> str | None:
-    """None when this kernel sets a thread's fair slice (hil.fair_slice), else why not."""
+    """None when this kernel sets a thread's fair slice (hil.delivery.fair_slice), else why not."""
     return on_own_thread(lambda: set_slice(0.004))

@@ -14,8 +14,8 @@ import can
 import pytest
 
 from conftest import lead_hil, project_env
-from hil.canhub import CanHub, Corrupt, Delay, Drop, Fate, MemoryRecorder, NodeState, bus_config
-from hil.canwire import wire_time
+from hil.canbus.hub import CanHub, Corrupt, Delay, Drop, Fate, MemoryRecorder, NodeState, bus_config
+from hil.canbus.wire import wire_time
 
 # python-can's socketcand client warns whenever TCP splits a frame: noise, not an error
 logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hil.canhub import BusFrame, CanHub, MemoryRecorder, bus_config
+from hil.canbus.hub import BusFrame, CanHub, MemoryRecorder, bus_config
 
 logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
 

@@ -7,8 +7,8 @@ import time
 
 import can
 
-from hil.canhub import CanHub, MemoryRecorder, bus_config
-from hil.canwire import arbitration_key, wire_time
+from hil.canbus.hub import CanHub, MemoryRecorder, bus_config
+from hil.canbus.wire import arbitration_key, wire_time
 
 
 class Clock:

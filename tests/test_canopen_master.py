@@ -14,7 +14,7 @@ from can_rig import hub_with_drives
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
 from firmware_emulators.cia402 import EDS_PATH
-from hil.canhub import bus_config
+from hil.canbus.hub import bus_config
 
 pytestmark = pytest.mark.slow
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil.canwire import crc15, frame_bits, wire_time
+from hil.canbus.wire import crc15, frame_bits, wire_time
 
 
 def test_all_dominant_frame() -> None:

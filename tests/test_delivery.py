@@ -1,4 +1,4 @@
-"""hil.delivery_process over real ptys and sockets, read by a real host process: every write in deadline
+"""hil.delivery.process over real ptys and sockets, read by a real host process: every write in deadline
 order, none before its time, the schedule kept in the median; what a full pty cannot take counted; a
 socket's connection handed over when it is accepted; a failed write reported; the worker under SCHED_FIFO
 when permitted, a clean fallback when not; the worker gone when its parent closes it or dies; and the
@@ -23,12 +23,12 @@ from test_rig import MIXED
 
 from conftest import project_env
 from hil import rigfile
-from hil.delivery_process import DeliveryProcess
-from hil.pty import PtyPort
+from hil.delivery.process import DeliveryProcess
+from hil.ports.pty import PtyPort
+from hil.ports.tcp import TcpPort
+from hil.ports.unix_socket import UnixSocketServer
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
-from hil.tcp import TcpPort
-from hil.unix_socket import UnixSocketServer
 
 # A host: reads a pty until the other side closes it (at most 60 s) and prints every read as
 # [time.monotonic(), hex].
@@ -210,8 +210,8 @@ def test_the_worker_runs_under_sched_fifo_when_the_process_may() -> None:
 REFUSED = """
 import os, resource, sys, time
 from types import SimpleNamespace
-from hil.delivery_process import DeliveryProcess
-from hil.delivery_sink import SinkSpec
+from hil.delivery.process import DeliveryProcess
+from hil.delivery.sink import SinkSpec
 resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))  # the workers inherit it
 # Root may always use SCHED_FIFO, and nobody may not run this venv's python (under /root): as root, ask
 # for a priority beyond the highest, which the kernel refuses as well.
@@ -264,8 +264,8 @@ def test_the_worker_exits_when_the_rig_closes_it_or_drops_its_end_with_writes_pe
 
 PARENT = """
 import time
-from hil.delivery_process import DeliveryProcess
-from hil.pty import PtyPort
+from hil.delivery.process import DeliveryProcess
+from hil.ports.pty import PtyPort
 port = PtyPort()
 delivery = DeliveryProcess("orphan")
 delivery.submit(time.monotonic() + 60, port.deliver_by(delivery), b"never")

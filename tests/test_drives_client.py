@@ -22,7 +22,7 @@ from core.config import ConfigError, Section
 from core.drivers.cia402 import SHUTDOWN, DriveError
 from core.drives import DifferentialDrives, DriveStatus, WheelGeometry
 from firmware_emulators.cia402 import EDS_PATH
-from hil.canhub import CanHub, Corrupt, Drop, NodeState, bus_config
+from hil.canbus.hub import CanHub, Corrupt, Drop, NodeState, bus_config
 
 GEOMETRY = WheelGeometry.from_description(description.load())
 CYCLE = 0.02  # the core's control period (50 Hz, robot.toml)

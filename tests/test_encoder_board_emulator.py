@@ -16,7 +16,7 @@ from core.protocols import encoder_board as eb
 from firmware_emulators.encoder_board import EncoderBoard, EncoderBoardTruth
 from firmware_emulators.mae2 import ACCURACY, TRANSITION_NOISE
 from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 from hil.realtime import run_serial_realtime
 
 JOINTS = load().linkage.joints

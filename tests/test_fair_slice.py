@@ -1,6 +1,6 @@
-"""hil.fair_slice on this machine's kernel: a thread's slice is set and read back, threads and processes
-started afterwards inherit it, kernel_default keeps it from a child, and a real-time rig runs its own
-processes (not the core's) with the long slice."""
+"""hil.delivery.fair_slice on this machine's kernel: a thread's slice is set and read back, threads and
+processes started afterwards inherit it, kernel_default keeps it from a child, and a real-time rig runs its
+own processes (not the core's) with the long slice."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 from conftest import kernel_sets_slices, on_own_thread
 from hil import rigfile
-from hil.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
+from hil.delivery.fair_slice import LONG_SLICE, get_slice, kernel_default, set_slice
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
 

@@ -22,7 +22,7 @@ from core.protocols import scip2
 from core.protocols.scip2 import Measure
 from firmware_emulators.serial_device import Emission
 from firmware_emulators.utm30lx import Utm30lx
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 from hil.realtime import run_serial_realtime
 from hil.scene2d import paper_arena
 

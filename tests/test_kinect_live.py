@@ -18,7 +18,7 @@ from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator
 from firmware_emulators.kinect_wire import Mode, decode_frame
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 
 
 def ramp_scene(t: float, mode: Mode) -> DepthTruth:

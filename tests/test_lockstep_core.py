@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 
 from conftest import kernel_sets_slices, lead_hil, project_env
 from core.protocols import canopen as co
-from hil.fair_slice import LONG_SLICE
+from hil.delivery.fair_slice import LONG_SLICE
 
 COMMANDS = {co.RPDO_BASE[0] + 1, co.RPDO_BASE[0] + 2, co.SYNC_ID}  # what the core sends each cycle
 
@@ -80,7 +80,7 @@ def test_in_real_time_the_core_leads_without_a_fault(tmp_path: Path) -> None:
     assert len(cycles) >= 100  # 3 s at 50 Hz, less what a late start skipped
     assert not [c["drives"]["fault"] for c in cycles if c["drives"]["fault"]]
     assert max(c["command"]["v"] for c in cycles) > 0.02
-    # the rig's threads ran with the long slice (hil.fair_slice), the core's process with the default
+    # the rig's threads ran with the long slice (hil.delivery.fair_slice), the core's process with the default
     sched = json.loads(rec["/rig/scheduling"][0][1])
     if kernel_sets_slices() is None:
         assert sched["rig_slice_ms"] == LONG_SLICE * 1e3

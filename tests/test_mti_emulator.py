@@ -20,7 +20,7 @@ from core.protocols.xbus_mtdata2 import DataId, Fmt
 from firmware_emulators.imu_model import AT_REST, MTI_300, ImuModel, ImuTruth, quat_to_matrix
 from firmware_emulators.mti import BOOT_TIME, WAKEUP_WINDOW, MtiEmulator
 from firmware_emulators.rx_timeout import HALF_FRAME_TIMEOUT
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 
 DT = 0.001
 

@@ -17,7 +17,7 @@ from firmware_emulators.kinect import KinectEmulator
 from hil.emulate.kinect import walking_user
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 
 
 def read_xwd(path: Path) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""hil.process_idle against real processes: one that computes, one that waits on its input."""
+"""hil.coreside.process_idle against real processes: one that computes, one that waits on its input."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 import time
 from collections.abc import Iterator
 
-from hil.process_idle import snapshot
+from hil.coreside.process_idle import snapshot
 
 
 def _settled(pid: int, want: bool, wait: float = 5.0) -> bool:

@@ -10,7 +10,7 @@ import pytest
 import serial
 
 from firmware_emulators.serial_device import Emission
-from hil.pty import LinkError, PtyPort
+from hil.ports.pty import LinkError, PtyPort
 from hil.realtime import run_serial_realtime
 
 

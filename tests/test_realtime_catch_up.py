@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 
 from firmware_emulators.serial_device import Emission
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 from hil.realtime import run_serial_realtime
 
 

@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from conftest import ROOT, project_env
-from hil.recorder import Recorder, recover
+from hil.recording.writer import Recorder, recover
 
 
 def messages(path: Path, topic_prefix: str = ""):
@@ -122,7 +122,7 @@ def test_can_player_replays_a_recording(tmp_path: Path) -> None:
 
 KILLED = """
 import os, signal, sys
-from hil.recorder import Recorder
+from hil.recording.writer import Recorder
 rec = Recorder(sys.argv[1], chunk_size=4096)
 for i in range(5000):
     rec.serial(i * 0.001, "encoders", "device_to_host", bytes(range(40)))

@@ -1,4 +1,4 @@
-"""The rig's recorder in its own process (hil.recorder_process): the file is byte for byte the one an
+"""The rig's recorder in its own process (hil.recording.process): the file is byte for byte the one an
 in-process Recorder writes from the same calls, each as it was when made; a killed rig still leaves a
 finished file; a failure in the child is reported, not lost."""
 
@@ -15,8 +15,8 @@ import pytest
 from mcap.reader import make_reader
 
 from conftest import project_env
-from hil.recorder import Recorder, Records
-from hil.recorder_process import BATCH, RecorderError, RecorderProcess
+from hil.recording.process import BATCH, RecorderError, RecorderProcess
+from hil.recording.writer import Recorder, Records
 
 
 def _calls(rec: Records, n: int) -> None:
@@ -64,7 +64,7 @@ def test_what_is_recorded_is_what_was_passed(tmp_path: Path) -> None:
 RIG = """
 import sys, time
 from pathlib import Path
-from hil.recorder_process import RecorderProcess
+from hil.recording.process import RecorderProcess
 rec = RecorderProcess(Path(sys.argv[1]))
 for k in range(500):
     rec.json("/truth/state", 0.01 * k, {"k": k})

@@ -14,11 +14,13 @@ import can
 import pytest
 
 from conftest import lead_hil, project_env
-from hil import exit_codes, recording, rigfile
+from hil import rigfile
+from hil.recording import reader
+from hil.run import exit_codes
 
 KILLED = """
 import os, signal, sys
-from hil.recorder import Recorder
+from hil.recording.writer import Recorder
 rec = Recorder(sys.argv[1], chunk_size=4096)
 rec.metadata("run", {"scenario": "walk", "emulated": "encoders"})
 for i in range(5000):
@@ -49,8 +51,8 @@ def killed(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_a_csv_is_not_a_recording(tmp_path: Path) -> None:
     csv = tmp_path / "paper_test1.csv"
     csv.write_text("t,o_s,o_t\n0.0,0.1,0.2\n")
-    with pytest.raises(recording.RecordingError, match="not an MCAP recording"):
-        recording.read(csv)
+    with pytest.raises(reader.RecordingError, match="not an MCAP recording"):
+        reader.read(csv)
     for command in ("replay", "recover"):
         done = _cli(command, str(csv))
         assert done.returncode == exit_codes.USAGE
@@ -59,15 +61,15 @@ def test_a_csv_is_not_a_recording(tmp_path: Path) -> None:
 
 
 def test_a_killed_recording_points_to_recover_which_saves_it(killed: Path) -> None:
-    with pytest.raises(recording.CutShort, match=f"lead-hil recover {killed}"):
-        recording.read(killed)
+    with pytest.raises(reader.CutShort, match=f"lead-hil recover {killed}"):
+        reader.read(killed)
     done = _cli("replay", str(killed))
     assert done.returncode == exit_codes.USAGE and "cut short" in _one_line(done)
     done = _cli("recover", str(killed))
     fixed = killed.with_name("walk-seed0-recovered.mcap")
     assert done.returncode == 0 and f"into {fixed}" in done.stdout, done.stderr
     saved = int(done.stdout.split()[1])
-    rec = recording.read(fixed)  # finished: the seeking reader opens it
+    rec = reader.read(fixed)  # finished: the seeking reader opens it
     assert saved >= 9800 and len(rec.serial["encoders"]) + len(rec.cycles) == saved
     assert rec.emulated() == {"encoders"}
     again = _cli("recover", str(killed))
@@ -76,15 +78,15 @@ def test_a_killed_recording_points_to_recover_which_saves_it(killed: Path) -> No
 
 
 def test_python_can_s_reader_says_the_same(killed: Path) -> None:
-    with pytest.raises(recording.CutShort, match="lead-hil recover"):
+    with pytest.raises(reader.CutShort, match="lead-hil recover"):
         can.LogReader(killed)
 
 
 def test_a_truncated_file_is_cut_short(tmp_path: Path, killed: Path) -> None:
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(killed.read_bytes()[:50_000])
-    with pytest.raises(recording.CutShort):
-        recording.read(cut)
+    with pytest.raises(reader.CutShort):
+        reader.read(cut)
 
 
 @pytest.mark.slow

@@ -8,10 +8,10 @@ import subprocess
 from pathlib import Path
 
 from conftest import lead_hil, project_env
-from hil import recording
-from hil.recording import Chunk
+from hil.recording import reader
+from hil.recording.reader import Chunk
+from hil.recording.replay_device import ReplayDevice
 from hil.replay import compare
-from hil.replay_device import ReplayDevice
 
 
 def test_a_reply_waits_for_the_host_bytes_that_came_before_it() -> None:
@@ -33,7 +33,7 @@ def test_a_replayed_run_agrees_with_its_recording_and_a_change_is_found(tmp_path
                           env=project_env())
     assert done.returncode == 0, done.stdout + done.stderr
     assert "no divergence" in done.stdout
-    rec, rep = recording.read(original), recording.read(tmp_path / "walk-seed0-replay.mcap")
+    rec, rep = reader.read(original), reader.read(tmp_path / "walk-seed0-replay.mcap")
     assert len(rep.cycles) == len(rec.cycles) >= 50
     assert max(c["command"]["v"] for c in rep.cycles) > 0.02  # it led, as in the run
     # the comparison sees one changed frame of the core's, at its place
@@ -48,4 +48,4 @@ def test_a_replayed_run_agrees_with_its_recording_and_a_change_is_found(tmp_path
     again = subprocess.run(lead_hil("replay", str(original)), capture_output=True, text=True, timeout=300,
                            env=project_env())
     assert again.returncode == 2 and "walk-seed0-replay.mcap exists: give --force" in again.stderr
-    assert recording.read(tmp_path / "walk-seed0-replay.mcap").cycles == rep.cycles
+    assert reader.read(tmp_path / "walk-seed0-replay.mcap").cycles == rep.cycles

@@ -27,7 +27,7 @@ from conftest import ROOT, lead_hil, project_env
 from core.config import ConfigError
 from hil import rigfile
 from hil.core_config import core_config, to_toml
-from hil.cycle_wait import CycleWait
+from hil.coreside.cycle_wait import CycleWait
 from hil.devices import start_streams
 from hil.devices.drives import DriveBus
 from hil.devices.laser import MD as LASER_MD
@@ -382,7 +382,7 @@ def test_a_terminated_run_still_finishes_its_recording(tmp_path: Path) -> None:
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + signal.SIGTERM, err  # hil.exit_codes
+    assert proc.returncode == 128 + signal.SIGTERM, err  # hil.run.exit_codes
     mcap = tmp_path / "walk-seed0.mcap"
     assert f"wrote {mcap}" in out and "real time" in out
     topics = by_topic(mcap)  # a finished file: the summary is there, the seeking reader opens it

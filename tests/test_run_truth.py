@@ -17,8 +17,9 @@ from pathlib import Path
 import pytest
 
 from conftest import lead_hil, project_env
-from hil import exit_codes, rigfile
-from hil.run_folder import clean_stale
+from hil import rigfile
+from hil.run import exit_codes
+from hil.run.folder import clean_stale
 from hil.run_watch import SILENT_CYCLES
 
 
@@ -110,8 +111,8 @@ def test_a_core_killed_mid_run_ends_the_run_within_a_cycle_timeout(tmp_path: Pat
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("child", "extra", "said"), [
-    ("hil.recorder_process", (), "the recorder's process ended mid-run (killed by SIGKILL)"),
-    ("hil.delivery_worker", ("--realtime",), "the serial lines ended mid-run (killed by SIGKILL)"),
+    ("hil.recording.process", (), "the recorder's process ended mid-run (killed by SIGKILL)"),
+    ("hil.delivery.worker", ("--realtime",), "the serial lines ended mid-run (killed by SIGKILL)"),
 ])
 def test_a_dead_recorder_or_delivery_worker_ends_the_run_with_one_line(tmp_path: Path, child: str,
                                                                          extra: tuple[str, ...],

@@ -7,7 +7,7 @@ import time
 import can
 import serial
 
-from hil.slcan import SlcanAdapter
+from hil.canbus.slcan import SlcanAdapter
 
 BUS = {"interface": "virtual", "channel": "slcan-test"}  # in-process: the adapter and the test share it
 

@@ -27,7 +27,7 @@ from core.drivers.stargazer import (
 from core.protocols import stargazer as sg
 from core.protocols.stargazer import Message, Pose, StarGazerDecoder
 from firmware_emulators.stargazer import StarGazer, StarGazerTruth
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 
 MAP = LandmarkMap.load()
 

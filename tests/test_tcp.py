@@ -9,8 +9,8 @@ import time
 from core.drivers.hokuyo import HokuyoLaser
 from core.drivers.serialport import open_port
 from firmware_emulators.utm30lx import Utm30lx
+from hil.ports.tcp import DEFAULT_PORT, TcpPort
 from hil.realtime import run_serial_realtime
-from hil.tcp import DEFAULT_PORT, TcpPort
 
 
 def test_bytes_without_a_host_are_counted_and_a_host_gets_what_follows() -> None:

@@ -1,4 +1,4 @@
-"""The rig's end of the core's telemetry (hil.telemetry_sink) fed by the core's own publisher
+"""The rig's end of the core's telemetry (hil.coreside.telemetry_sink) fed by the core's own publisher
 (core.telemetry) over a real Unix datagram socket: messages recorded at the core's times, garbage
 counted, the Kinect frame gate's wait, and the core's first cycle standing in for a lost `cycling`."""
 
@@ -12,8 +12,8 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from core.telemetry import BODY, CYCLE, EVENT, Telemetry
-from hil.recorder import Recorder
-from hil.telemetry_sink import TelemetrySink
+from hil.coreside.telemetry_sink import TelemetrySink
+from hil.recording.writer import Recorder
 
 
 def _pair(tmp_path: Path) -> tuple[TelemetrySink, Telemetry, Recorder]:

@@ -1,4 +1,4 @@
-"""hil.unix_socket: the harness end of the Kinect's socket, polled every harness step."""
+"""hil.ports.unix_socket: the harness end of the Kinect's socket, polled every harness step."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import socket
 import time
 from pathlib import Path
 
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 
 
 def host(path: Path) -> socket.socket:

@@ -21,7 +21,7 @@ from firmware_emulators.kinect import HFOV, VFOV, DepthTruth, KinectEmulator, se
 from firmware_emulators.kinect_wire import Mode
 from hil.kinect_feed import KinectFeed
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 from pybullet_world import person
 from pybullet_world.raycast import Intrinsics, Scene
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from core.eds_file import CAN_BITRATES
 from hil import arguments
-from hil.canhub import CanHub, bus_config
+from hil.canbus.hub import CanHub, bus_config
 
 
 def register(sub: Any) -> None:
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"CAN hub on 127.0.0.1:{hub.port}", flush=True)
         print(f"python-can options: {json.dumps(bus_config(hub.port))}", flush=True)
         if args.slcan:
-            from hil.slcan import SlcanAdapter
+            from hil.canbus.slcan import SlcanAdapter
 
             with SlcanAdapter(bus_config(hub.port), link=args.slcan) as adapter:
                 print(f"slcan adapter on {adapter.port.slave_path} (linked as {args.slcan})", flush=True)

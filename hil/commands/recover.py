@@ -1,6 +1,7 @@
 """`lead-hil recover RECORDING`: a recording cut short (its run killed outright, before the summary was
-written) copied, every whole record, into a finished file that any MCAP reader opens (hil.recorder.recover).
-The output is RECORDING's name with -recovered (or --out); an existing one is kept unless --force."""
+written) copied, every whole record, into a finished file that any MCAP reader opens
+(hil.recording.writer.recover). The output is RECORDING's name with -recovered (or --out); an existing
+one is kept unless --force."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hil import exit_codes, recording
-from hil.recorder import recover
-from hil.run_output import OutputExists, claim
+from hil.recording import reader
+from hil.recording.writer import recover
+from hil.run import exit_codes
+from hil.run.output import OutputExists, claim
 
 
 def register(sub: Any) -> None:
@@ -32,10 +34,10 @@ def run(args: argparse.Namespace) -> int:
     src: Path = args.recording
     out: Path = args.out or src.with_name(f"{src.stem}-recovered.mcap")
     try:
-        recording.check(src)
-    except recording.CutShort:
+        reader.check(src)
+    except reader.CutShort:
         pass
-    except recording.RecordingError as exc:
+    except reader.RecordingError as exc:
         return _fail(f"{src}: {exc}")
     except OSError as exc:
         return _fail(str(exc))

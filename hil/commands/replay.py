@@ -10,16 +10,18 @@ from pathlib import Path
 from typing import Any
 
 from core.config import ConfigError
-from hil import exit_codes, recording, rigfile
+from hil import rigfile
 from hil.core_config import core_env, write_core_config
-from hil.core_process import CoreProcess
-from hil.interrupts import Interrupts
+from hil.coreside.process import CoreProcess
+from hil.coreside.startup import StartUpError
+from hil.recording import reader
 from hil.replay import compare, replay_rig
 from hil.rigfile import RigSpec
-from hil.run_folder import run_folder
-from hil.run_outcome import fail, guarded, start_failed
-from hil.run_output import OutputExists, claim
-from hil.startup import StartUpError
+from hil.run import exit_codes
+from hil.run.folder import run_folder
+from hil.run.interrupts import Interrupts
+from hil.run.outcome import fail, guarded, start_failed
+from hil.run.output import OutputExists, claim
 
 
 def register(sub: Any) -> None:
@@ -37,7 +39,7 @@ def _fail(message: object) -> None:
     fail("replay", message)
 
 
-def missing_devices(rec: recording.Recording, spec: RigSpec) -> list[str]:
+def missing_devices(rec: reader.Recording, spec: RigSpec) -> list[str]:
     """The devices a replay would play (emulated in `spec`) whose device side `rec` does not hold."""
     recorded = rec.emulated()
     if recorded is None:
@@ -52,8 +54,8 @@ def run(args: argparse.Namespace) -> int:
         _fail(exc)
         return exit_codes.USAGE
     try:
-        rec = recording.read(args.recording)
-    except (OSError, recording.RecordingError) as exc:
+        rec = reader.read(args.recording)
+    except (OSError, reader.RecordingError) as exc:
         _fail(f"{args.recording}: {exc}")
         return exit_codes.USAGE
     if missing := missing_devices(rec, spec):
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     return guarded("replay", mcap, lambda interrupts: _replay(rec, spec, mcap, interrupts))
 
 
-def _replay(rec: recording.Recording, spec: RigSpec, mcap: Path, interrupts: Interrupts) -> int:
+def _replay(rec: reader.Recording, spec: RigSpec, mcap: Path, interrupts: Interrupts) -> int:
     # the recorded run's length from its first cycle: the replay goes as far (its last answer included)
     duration = rec.cycles[-1]["t"] - rec.cycles[0]["t"] + spec.cycle_lag + 1.0 / 50
     with run_folder("replay") as work, replay_rig(spec, rec, Path(work), mcap) as rig:
@@ -90,7 +92,7 @@ def _replay(rec: recording.Recording, spec: RigSpec, mcap: Path, interrupts: Int
     if interrupts.signum is not None:
         _fail(f"interrupted; what was replayed is in {mcap}")
         return exit_codes.interrupted(interrupts.signum)
-    replayed = recording.read(mcap)
+    replayed = reader.read(mcap)
     print(f"replayed {rec.path} into {mcap}: {len(replayed.cycles)} of {len(rec.cycles)} cycles, "
           f"{len(replayed.master_frames())} of {len(rec.master_frames())} frames from the core")
     # the frames of the cycles both rigs waited for; what follows is each core's stop as its run ended

@@ -2,7 +2,7 @@
 as its own process on the rig's ports, to an MCAP file. `--no-core`: the drives are driven by the
 scenario's scripted command instead (the rig alone, as a producer of device data).
 
-The exit status says how the run went (hil.exit_codes, docs/rig.md); every way out leaves a finished
+The exit status says how the run went (hil.run.exit_codes, docs/rig.md); every way out leaves a finished
 recording (or none, if nothing was recorded) and removes the run's temporary folder."""
 
 from __future__ import annotations
@@ -12,18 +12,19 @@ from pathlib import Path
 from typing import Any
 
 from core.config import ConfigError
-from hil import arguments, exit_codes, rigfile
+from hil import arguments, rigfile
 from hil.core_config import core_env, write_core_config
-from hil.core_process import CoreProcess
+from hil.coreside.process import CoreProcess
+from hil.coreside.startup import StartUpError
 from hil.devices import start_streams
-from hil.interrupts import Interrupts
 from hil.peer_died import how_it_ended
 from hil.rig import Rig, RunReport, Scenario
-from hil.run_folder import run_folder
-from hil.run_outcome import fail, guarded, start_failed
-from hil.run_output import OutputExists, claim
+from hil.run import exit_codes
+from hil.run.folder import run_folder
+from hil.run.interrupts import Interrupts
+from hil.run.outcome import fail, guarded, start_failed
+from hil.run.output import OutputExists, claim
 from hil.scenarios import walk
-from hil.startup import StartUpError
 
 SCENARIOS: dict[str, Scenario] = {"walk": walk.SCENARIO}
 

@@ -17,14 +17,14 @@ from typing import Any, ClassVar, Protocol
 from core.config import Section
 from core.description import RobotDescription
 from firmware_emulators.serial_device import SerialDevice
-from hil.bus_listener import BusListener
-from hil.canhub import CanHub
+from hil.canbus.hub import CanHub
+from hil.canbus.listener import BusListener
+from hil.canbus.scripted_master import Command
 from hil.devices.link import SerialLink
-from hil.pty import PtyPort
-from hil.recorder import Records
-from hil.recording import Recording
-from hil.replay_device import ReplayDevice
-from hil.scripted_master import Command
+from hil.ports.pty import PtyPort
+from hil.recording.reader import Recording
+from hil.recording.replay_device import ReplayDevice
+from hil.recording.writer import Records
 from hil.stream_hosts import SocketHost
 from hil.truth_cache import TruthCache
 

@@ -14,13 +14,13 @@ from core.config import Section
 from core.eds_file import CAN_BITRATES
 from firmware_emulators.can_device import CanFrame
 from firmware_emulators.cia402 import EDS_PATH, Cia402Drive, MotorParams
-from hil.bus_listener import SHARED, BusListener
-from hil.canhub import BusFrame, CanHub, Fate, LocalNode, bus_config
+from hil.canbus.hub import BusFrame, CanHub, Fate, LocalNode, bus_config
+from hil.canbus.listener import SHARED, BusListener
+from hil.canbus.scripted_master import ScriptedMaster
 from hil.devices.base import Build, Device, DeviceSpec
-from hil.recorder import Records
-from hil.recording import Frame, Recording
-from hil.replay_device import NS
-from hil.scripted_master import ScriptedMaster
+from hil.recording.reader import Frame, Recording
+from hil.recording.replay_device import NS
+from hil.recording.writer import Records
 from hil.truth_cache import TruthCache
 from pybullet_world import truth
 

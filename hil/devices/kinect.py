@@ -21,10 +21,10 @@ from firmware_emulators.serial_device import Emission
 from hil.devices.base import Build, Device, DeviceSpec
 from hil.devices.link import SerialLink
 from hil.openni2_folder import FOLDER, SOCKET_ENV
-from hil.recording import Chunk, Recording
-from hil.replay_device import ReplayDevice
+from hil.ports.unix_socket import UnixSocketServer
+from hil.recording.reader import Chunk, Recording
+from hil.recording.replay_device import ReplayDevice
 from hil.stream_hosts import SocketHost
-from hil.unix_socket import UnixSocketServer
 from pybullet_world import truth
 
 NAME = "kinect"

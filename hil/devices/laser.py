@@ -17,8 +17,8 @@ from firmware_emulators.utm30lx import Utm30lx
 from hil.arguments import PORTS
 from hil.devices.base import Build, Device, DeviceSpec
 from hil.devices.link import SerialLink
+from hil.ports.tcp import TcpPort
 from hil.stream_hosts import SocketHost, write_to_pty
-from hil.tcp import TcpPort
 from hil.truth_cache import TruthCache
 from pybullet_world import truth
 

@@ -3,7 +3,7 @@
 A pair never reads a clock: `poll(t)` takes what the host sent by rig time t, `step(t)` hands the
 emulator that and returns its emissions (stamped with their own device time); the rig writes them in
 time order across all devices (`write`), and the recorder gets each chunk at its device time. In real
-time `on_time` hands the port writes to delivery workers (hil.delivery_process) that send each chunk at
+time `on_time` hands the port writes to delivery workers (hil.delivery.process) that send each chunk at
 the wall time of its device time; what is recorded, and when, does not change.
 """
 
@@ -15,9 +15,9 @@ from typing import Any, ClassVar
 
 from firmware_emulators.serial_device import Emission, SerialDevice
 from hil.clock import RealtimeClock
-from hil.delivery_process import DeliveryProcess, Outlet
-from hil.port import Port
-from hil.recorder import Records
+from hil.delivery.process import DeliveryProcess, Outlet
+from hil.ports.port import Port
+from hil.recording.writer import Records
 
 
 @dataclass

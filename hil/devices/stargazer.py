@@ -44,8 +44,8 @@ class Stargazer(Device):
     def core_section(self, spec: DeviceSpec, where: Any, lockstep: bool) -> tuple[str, dict[str, Any]]:
         key, table = super().core_section(spec, where, lockstep)
         if spec.emulated and lockstep:
-            # lockstep start-up runs device time slower than the wall (hil.startup): SetEnd's 2.5 s of
-            # device time need more than the default 100 reads of 0.05 s
+            # lockstep start-up runs device time slower than the wall (hil.coreside.startup): SetEnd's
+            # 2.5 s of device time need more than the default 100 reads of 0.05 s
             table["reply_reads"] = 2000
             table["byte_gap"] = 0.0  # the emulator takes bytes at any rate (time stands still)
         return key, table

@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from firmware_emulators.serial_device import SerialDevice
-from hil.port import Port
-from hil.pty import PtyPort
+from hil.ports.port import Port
+from hil.ports.pty import PtyPort
+from hil.ports.tcp import TcpPort
 from hil.realtime import run_serial_realtime
-from hil.tcp import TcpPort
 
 
 def _serve(device: SerialDevice[Any], truth: Callable[[float], Any], port: Port, where: str,

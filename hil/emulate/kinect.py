@@ -20,7 +20,7 @@ from hil import arguments
 from hil.devices import kinect as device
 from hil.kinect_feed import KinectFeed, Truth, record_frames
 from hil.openni2_folder import SOCKET_ENV, openni2_folder
-from hil.unix_socket import UnixSocketServer
+from hil.ports.unix_socket import UnixSocketServer
 from pybullet_world import person
 from pybullet_world.raycast import Intrinsics, Scene
 

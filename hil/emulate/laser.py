@@ -12,8 +12,8 @@ from firmware_emulators.utm30lx import UTM_30LX, Utm30lx
 from hil import arguments
 from hil.devices import laser as device
 from hil.emulate import serve_serial_on_pty, serve_serial_on_tcp
+from hil.ports.tcp import DEFAULT_PORT
 from hil.scene2d import paper_arena
-from hil.tcp import DEFAULT_PORT
 
 DEVICE = device.NAME
 HELP = "Hokuyo UTM-30LX (SCIP 2.0) on a pty, or on TCP like the UTM-30LX-EW"

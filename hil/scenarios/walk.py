@@ -2,7 +2,7 @@
 arc of 90 deg, straight on) and the user walks behind it, steering towards the same path's waypoints.
 
 Until the core is attached, the robot is driven by a scripted drive command (v, omega) sent through the
-emulated CiA 402 drives over CAN (hil.scripted_master), so the drives' motor model turns the wheels.
+emulated CiA 402 drives over CAN (hil.canbus.scripted_master), so the drives' motor model turns the wheels.
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ import can
 from can.io.generic import MessageReader, MessageWriter
 from mcap.reader import make_reader
 
-from hil.recorder import Recorder
-from hil.recording import check
+from hil.recording.reader import check
+from hil.recording.writer import Recorder
 
 
 class McapCanWriter(MessageWriter):

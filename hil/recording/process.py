@@ -3,7 +3,7 @@ compression (zstd) take no time from the rig's loop, whose wall time is the run'
 
 `RecorderProcess` has the `Recorder`'s record methods; each call is pickled as it is made (an array
 the caller changes afterwards is recorded as it was) and sent down a pipe in batches to
-`python -m hil.recorder_process`, which makes the same calls on a real `Recorder` in the
+`python -m hil.recording.process`, which makes the same calls on a real `Recorder` in the
 same order, so the file is the one the rig would have written itself. The child ignores SIGINT and
 SIGTERM (the rig decides when a run ends) and finishes the file at end of input: when the rig calls
 `finish`, and also when the rig dies, so a killed run still leaves a finished file.
@@ -28,7 +28,7 @@ from typing import Any
 from hil.child_env import checkout_env
 from hil.peer_died import how_it_ended
 from hil.profile import Profile
-from hil.recorder import CHUNK_SIZE, Recorder
+from hil.recording.writer import CHUNK_SIZE, Recorder
 
 BATCH = 64  # calls per message on the pipe: one write syscall each
 PIPE_SIZE = 1 << 20  # bytes: room for a few depth frames before the rig waits for the child
@@ -47,7 +47,7 @@ def _forward(name: str) -> Callable[..., None]:
 
 
 class RecorderProcess:
-    """The Recorder's interface (hil.recorder.Records) in front of a child process. Thread-safe: calls
+    """The Recorder's interface (hil.recording.writer.Records) in front of a child process. Thread-safe: calls
     from the rig's threads are queued in the order they are made. With `profile`, the time the calls
     take here counts as its "recorder" part."""
 
@@ -57,7 +57,7 @@ class RecorderProcess:
         with contextlib.suppress(OSError):
             fcntl.fcntl(write_fd, fcntl.F_SETPIPE_SZ, PIPE_SIZE)
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "hil.recorder_process", str(read_fd), str(output), str(chunk_size)],
+            [sys.executable, "-m", "hil.recording.process", str(read_fd), str(output), str(chunk_size)],
             pass_fds=[read_fd], env=checkout_env())
         os.close(read_fd)
         self.output = output

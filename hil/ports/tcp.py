@@ -1,7 +1,7 @@
 """A TCP byte transport for the emulators of Ethernet devices (the UTM-30LX-EW's SCIP port).
 
 It listens on one address and serves one host at a time, with the read/write/fileno shape of
-`hil.pty.PtyPort`, so `hil.realtime.run_serial_realtime` drives it unchanged.
+`hil.ports.pty.PtyPort`, so `hil.realtime.run_serial_realtime` drives it unchanged.
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ import struct
 import termios
 from typing import TYPE_CHECKING
 
-from hil.delivery_sink import SinkSpec
-from hil.port import Port
+from hil.delivery.sink import SinkSpec
+from hil.ports.port import Port
 
 if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
-    from hil.delivery_process import DeliveryProcess, Outlet
+    from hil.delivery.process import DeliveryProcess, Outlet
 
 DEFAULT_PORT = 10940  # the UTM-30LX-EW's SCIP port
 

@@ -5,7 +5,7 @@ the time at which each command reaches it, so time must not run while the core i
 - Time stands still while the core works: its bytes are answered at the time the rig stands at, and its
   CAN frames are released onto the bus then (the hub holds them).
 - Time runs only while the core waits: every thread of its process asleep and none woken
-  (hil.process_idle) for CONFIRM s, nothing the rig wrote left unread, nothing new from it; then time
+  (hil.coreside.process_idle) for CONFIRM s, nothing the rig wrote left unread, nothing new from it; then time
   moves to the next thing: the end of a frame on the wire to a drive, else the next event; and the rule
   is applied again. A core that waits for a device's own time (a drive booting, the StarGazer's
   parameter update, the first encoder sample) gets it that way, an event at a time.
@@ -20,12 +20,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from hil.canhub import CanHub
+from hil.canbus.hub import CanHub
 from hil.clock import LockstepClock
-from hil.core_process import CoreProcess
+from hil.coreside.process import CoreProcess
+from hil.coreside.process_idle import Snapshot, snapshot
+from hil.coreside.telemetry_sink import TelemetrySink
 from hil.devices.link import SerialLink
-from hil.process_idle import Snapshot, snapshot
-from hil.telemetry_sink import TelemetrySink
 
 CONFIRM = 0.001  # s the core must be seen waiting, with nothing new, before time runs (the hub's thread
 # and the kernel's pty buffers pass on what it sent a moment later)

@@ -13,7 +13,7 @@ from typing import Any
 
 import can
 
-from hil.recorder import Records
+from hil.recording.writer import Records
 
 SHARED = ("socketcan", "socketcand", "virtual")
 

@@ -3,7 +3,7 @@
 The rig writes the configuration (hil.core_config), starts the process with the environment the
 emulated Kinect's plugin needs, keeps its output in a log next to the recording, and stops it with
 SIGTERM as an operator would (the core then quick-stops the drives and finishes its own files), and
-has the kernel send it that SIGTERM if the rig dies first (hil.orphan_guard).
+has the kernel send it that SIGTERM if the rig dies first (hil.coreside.orphan_guard).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ class CoreProcess:
     def __init__(self, config: Path, log: Path, env: dict[str, str] | None = None) -> None:
         self.config, self.log = config, log
         self._log: IO[bytes] = open(log, "wb")  # noqa: SIM115  (closed in stop())
-        # hil.orphan_guard: a rig killed outright takes its core with it (SIGTERM), not left orphaned
-        self.proc = subprocess.Popen([sys.executable, "-m", "hil.orphan_guard", str(os.getpid()),
+        # hil.coreside.orphan_guard: a rig killed outright takes its core with it (SIGTERM), not left orphaned
+        self.proc = subprocess.Popen([sys.executable, "-m", "hil.coreside.orphan_guard", str(os.getpid()),
                                       "core", "--config", str(config)],
                                      # a crash leaves the Python stack of every thread in the log
                                      env={**os.environ, "PYTHONFAULTHANDLER": "1", **(env or {})},

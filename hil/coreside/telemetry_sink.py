@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from hil.recorder import Records
+from hil.recording.writer import Records
 
 
 class TelemetrySink:

@@ -1,5 +1,5 @@
 """How `lead-hil run` and `lead-hil replay` end: every way out turned into one line on stderr and an
-exit status of hil.exit_codes, and a recording that holds nothing removed (hil.run_output)."""
+exit status of hil.run.exit_codes, and a recording that holds nothing removed (hil.run.output)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil import exit_codes
-from hil.interrupts import Interrupted, Interrupts
 from hil.peer_died import PeerDied
-from hil.recorder_process import RecorderError
-from hil.run_output import drop_if_empty
+from hil.recording.process import RecorderError
+from hil.run import exit_codes
+from hil.run.interrupts import Interrupted, Interrupts
+from hil.run.output import drop_if_empty
 
 if TYPE_CHECKING:
     from hil.rig import Rig

@@ -1,4 +1,4 @@
-"""Timing shared by the delivery worker (hil.delivery_worker) and the benches: how far ahead of the wall
+"""Timing shared by the delivery worker (hil.delivery.worker) and the benches: how far ahead of the wall
 clock a loop runs, how a writer waits for a deadline, and how it gets SCHED_FIFO.
 
 A writer sleeps until just before a deadline, then spins the last fraction (a sleep alone wakes up late

@@ -11,7 +11,7 @@ import struct
 from collections.abc import Callable
 
 from core.protocols import canopen as co
-from hil.canhub import LocalNode
+from hil.canbus.hub import LocalNode
 
 CSV = 9
 START_AT = 0.1  # s: after the drives' 50 ms boot-up

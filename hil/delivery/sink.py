@@ -1,11 +1,11 @@
 """How the delivery worker writes to one transport: as the transport's own `write` does in lockstep.
 
-- A pty (hil.pty, `socket=False`): non-blocking; what the pty cannot take now is lost and counted; a
+- A pty (hil.ports.pty, `socket=False`): non-blocking; what the pty cannot take now is lost and counted; a
   failed write is an error (reported to the rig).
-- A socket (hil.tcp, hil.unix_socket): what the host's kernel cannot take waits, at most `max_pending`
-  bytes (None: no bound; beyond, lost and counted), and leaves when the socket is writable; with no host
-  connected, bytes are lost and counted; a failed send, or a host that takes nothing for `stall` s,
-  hangs up (shutdown: the host and the rig's read see the connection end) and what waited is lost.
+- A socket (hil.ports.tcp, hil.ports.unix_socket): what the host's kernel cannot take waits, at most
+  `max_pending` bytes (None: no bound; beyond, lost and counted), and leaves when the socket is writable;
+  with no host connected, bytes are lost and counted; a failed send, or a host that takes nothing for
+  `stall` s, hangs up (shutdown: the host and the rig's read see the connection end) and what waited is lost.
 
 The worker never blocks on a host: each send is MSG_DONTWAIT, which leaves the descriptor's flags (shared
 with the rig's copy) alone.

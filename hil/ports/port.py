@@ -8,7 +8,7 @@ from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING, Self
 
 if TYPE_CHECKING:  # a port is handed its worker; it never starts one
-    from hil.delivery_process import DeliveryProcess, Outlet
+    from hil.delivery.process import DeliveryProcess, Outlet
 
 
 class Port(ABC):

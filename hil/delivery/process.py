@@ -1,4 +1,4 @@
-"""The rig's side of a delivery worker (hil.delivery_worker): a child process that puts each emission on
+"""The rig's side of a delivery worker (hil.delivery.worker): a child process that puts each emission on
 its transport at the wall time of its device time, so a loop running ahead of the wall clock keeps the
 device's timing even when it holds the GIL for ms (a depth frame, physics).
 
@@ -22,9 +22,9 @@ from collections import deque
 from typing import Protocol
 
 from hil.child_env import checkout_env
-from hil.delivery import PRIORITY, SPIN
-from hil.delivery_sink import SinkSpec
-from hil.delivery_wire import Message, Op, Wire
+from hil.delivery.sink import SinkSpec
+from hil.delivery.timing import PRIORITY, SPIN
+from hil.delivery.wire import Message, Op, Wire
 from hil.peer_died import PeerDied, how_it_ended
 
 EXIT_WAIT = 5.0  # s the worker has to exit once its wire is closed
@@ -72,7 +72,7 @@ class DeliveryProcess:
             self.proc: subprocess.Popen[bytes] | None = subprocess.Popen(
                 # -S: the worker needs only the standard library, and site (the venv's finders) costs
                 # tens of ms at every start
-                [sys.executable, "-S", "-m", "hil.delivery_worker", str(theirs.fileno()), repr(spin),
+                [sys.executable, "-S", "-m", "hil.delivery.worker", str(theirs.fileno()), repr(spin),
                  "none" if priority is None else str(priority), str(keep)],
                 pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL, env=env)
         self._wire = Wire(ours)
@@ -86,7 +86,7 @@ class DeliveryProcess:
         self.fifo = not why  # the worker runs under SCHED_FIFO
         if why and priority is not None and not _refused:
             _refused.append(why)
-            print(f"hil.delivery: SCHED_FIFO refused ({why}); writing at ordinary priority, so device "
+            print(f"hil.delivery.timing: SCHED_FIFO refused ({why}); writing at ordinary priority, so device "
                   "timing is only as good as this machine's scheduler", file=sys.stderr)
 
     @property

@@ -1,10 +1,10 @@
-"""The delivery worker, `python -m hil.delivery_worker FD SPIN PRIORITY KEEP` (started by
-hil.delivery_process): a process of its own that writes each emission on its transport at its deadline,
+"""The delivery worker, `python -m hil.delivery.worker FD SPIN PRIORITY KEEP` (started by
+hil.delivery.process): a process of its own that writes each emission on its transport at its deadline,
 so no lock of the rig's (the GIL, held for ms by a depth render or a physics step) delays a write.
 
 Single-threaded: it waits in select() on its control socket (and on sockets with bytes waiting) until
 SPIN before the earliest deadline, so an earlier deadline arriving wakes it; then it spins to the deadline
-(hil.delivery.wait_until) and writes. It exits at EOF: the rig closed its end, or died.
+(hil.delivery.timing.wait_until) and writes. It exits at EOF: the rig closed its end, or died.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ import time
 from array import array
 from collections import deque
 
-from hil.delivery import realtime_priority, wait_until
-from hil.delivery_sink import Sink
-from hil.delivery_wire import Message, Op, Wire
+from hil.delivery.sink import Sink
+from hil.delivery.timing import realtime_priority, wait_until
+from hil.delivery.wire import Message, Op, Wire
 
 
 class Worker:

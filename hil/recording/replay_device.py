@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from firmware_emulators.serial_device import Emission
-from hil.recording import Chunk
+from hil.recording.reader import Chunk
 
 NS = 1e-9  # a recording's times are whole nanoseconds: within this, a recorded time is the rig's
 

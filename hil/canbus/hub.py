@@ -11,7 +11,7 @@ a real bus (`stats.max_queue`: the most frames ever waiting).
 
 A misbehaving client costs that client its command or its connection, never the bus: every write to a
 client is non-blocking from a bounded buffer, its commands are read in bounded memory
-(hil.socketcand), and the hub's thread, if it ever fails, says so (`failure`, `dead`).
+(hil.canbus.socketcand), and the hub's thread, if it ever fails, says so (`failure`, `dead`).
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from hil.canwire import arbitration_key, wire_time
-from hil.socketcand import CommandReader, Refused, error_frame_text, frame_text, parse_send, refusal
+from hil.canbus.socketcand import CommandReader, Refused, error_frame_text, frame_text, parse_send, refusal
+from hil.canbus.wire import arbitration_key, wire_time
 
 # A client joining may coalesce our "< ok >" with the first frames in one recv(), which python-can's
 # handshake rejects; frames for a client are held (not lost) this long after its rawmode "< ok >".

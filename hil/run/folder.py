@@ -1,7 +1,7 @@
 """A run's temporary folder (its ptys' links, the Kinect's and the telemetry's sockets), named for the
 process that owns it: `lead-hil-<kind>-<pid>-XXXX` in the system's temporary directory.
 
-It is removed on every way out that Python sees (the end, an error, SIGINT and SIGTERM: hil.interrupts
+It is removed on every way out that Python sees (the end, an error, SIGINT and SIGTERM: hil.run.interrupts
 turns them into an orderly end). A run killed outright (SIGKILL) cannot remove its own, so each new run
 first removes those whose owner is gone.
 """

@@ -57,7 +57,7 @@ CAN_SCHEMA = {
 
 
 class Records(Protocol):
-    """What the rig's parts record through: a Recorder, or hil.recorder_process's RecorderProcess."""
+    """What the rig's parts record through: a Recorder, or hil.recording.process's RecorderProcess."""
 
     def json(self, topic: str, t: float, record: Mapping[str, Any],
              schema: Mapping[str, Any] | None = None) -> None: ...

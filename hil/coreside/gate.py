@@ -8,11 +8,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from hil.canhub import CanHub
-from hil.cycle_wait import CycleWait
+from hil.canbus.hub import CanHub
+from hil.coreside.cycle_wait import CycleWait
+from hil.coreside.telemetry_sink import TelemetrySink
 from hil.devices.link import SerialLink
 from hil.profile import Profile
-from hil.telemetry_sink import TelemetrySink
 
 PART = "core wait"  # the waits' name in the rig's profile
 
@@ -36,7 +36,7 @@ class CoreGate:
         self.cycles.restart()
         self.frames = True
         for link in links:
-            link.forget_awaited()  # start-up's frames were taken before `cycling` (hil.startup)
+            link.forget_awaited()  # start-up's frames were taken before `cycling` (hil.coreside.startup)
 
     def boundary(self) -> float:
         """When the rig waits for the next cycle's answer: T_k + cycle_lag."""

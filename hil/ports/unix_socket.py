@@ -1,6 +1,6 @@
 """A byte transport on a Unix stream socket: the harness listens, one host (a driver plugin) connects.
 
-Like hil.pty.PtyPort for serial devices: the emulator reads what the host sent and writes its output;
+Like hil.ports.pty.PtyPort for serial devices: the emulator reads what the host sent and writes its output;
 a host that reconnects replaces the previous one, and output with no host attached is counted as lost.
 """
 
@@ -16,11 +16,11 @@ import termios
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.delivery_sink import SinkSpec
-from hil.port import Port
+from hil.delivery.sink import SinkSpec
+from hil.ports.port import Port
 
 if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
-    from hil.delivery_process import DeliveryProcess, Outlet
+    from hil.delivery.process import DeliveryProcess, Outlet
 
 
 class UnixSocketServer(Port):

@@ -16,7 +16,7 @@ MAX_FDS = 16  # descriptors one read may bring (each PLUG or OPEN brings at most
 
 
 class Op(IntEnum):
-    OPEN = 1  # rig -> worker: a new target (payload: its hil.delivery_sink.SinkSpec, pickled), its fd if any
+    OPEN = 1  # rig -> worker: a new target (payload: its hil.delivery.sink.SinkSpec, pickled), its fd if any
     PLUG = 2  # the target's fd from now on (attached), or none (its host went away)
     CLOSE = 3  # the transport is closed: the worker closes its copy; later writes to it fail
     SUBMIT = 4  # write the payload to the target at the deadline

@@ -12,11 +12,11 @@ import tty
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.delivery_sink import SinkSpec
-from hil.port import Port
+from hil.delivery.sink import SinkSpec
+from hil.ports.port import Port
 
 if TYPE_CHECKING:  # a transport is handed its worker; it never starts one
-    from hil.delivery_process import DeliveryProcess, Outlet
+    from hil.delivery.process import DeliveryProcess, Outlet
 
 
 class LinkError(OSError):

@@ -15,7 +15,7 @@ from typing import Any
 
 import can
 
-from hil.pty import PtyPort
+from hil.ports.pty import PtyPort
 
 OK, ERROR = b"\r", b"\a"
 MAX_LINE = 64  # longer than any command: garbage, dropped
