@@ -26,16 +26,25 @@ def imported_modules(source: str) -> list[str]:
         if isinstance(node, ast.Import):
             names += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.append(node.module)
+            # `from hil import rigfile` imports the module hil.rigfile: the parts of hil below tell them apart
+            top = node.module in OURS
+            names += [f"{node.module}.{a.name}" for a in node.names] if top else [node.module]
     return names
 
 
-def violations(package: str, source: str) -> list[str]:
+def within(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def violations(package: str, source: str, allowed: dict[str, set[str]] | None = None) -> list[str]:
+    """What `source` of `package` imports of ours that its row of `allowed` (default ALLOWED, our packages;
+    HIL_ALLOWED bounds hil's parts among themselves only) does not let it."""
     bad = []
+    rows, ours = (ALLOWED, OURS) if allowed is None else (allowed, ("hil",))
     for name in imported_modules(source):
-        if name.split(".")[0] not in OURS:
+        if name.split(".")[0] not in ours:
             continue
-        if not any(name == a or name.startswith(a + ".") for a in ALLOWED[package]):
+        if not any(within(name, a) for a in rows[package]):
             bad.append(name)
     return bad
 
@@ -52,11 +61,69 @@ def test_package_imports_follow_the_dependency_direction(package: str) -> None:
 
 def test_the_checker_catches_forbidden_imports() -> None:
     assert violations("core", "import hil.rig\nfrom firmware_emulators import xbus\n") == [
-        "hil.rig", "firmware_emulators"]
+        "hil.rig", "firmware_emulators.xbus"]
     assert violations("firmware_emulators", "from core.drivers import mti\n") == ["core.drivers"]
     assert violations("firmware_emulators", "from core.protocols.xbus import encode\n") == []
     assert violations("pybullet_world", "def f():\n    import hil.clock\n") == ["hil.clock"]
     assert violations("core", "import numpy\nfrom core.ekf import Ekf\n") == []
+
+
+# -- the parts of hil (docs/architecture.md): hil.NAME.* is the part hil.NAME, bounded by its row below.
+# LEAVES import nothing of hil and every part may use them. The rig, at hil's top, may import every part
+# but hil.run, the one above it; the tree's ends (commands, emulate, scenarios) anything.
+LEAVES = {"hil.arguments", "hil.child_env", "hil.clock", "hil.peer_died", "hil.profile"}
+LOWER = {"hil.ports", "hil.canbus", "hil.delivery", "hil.recording"}  # nothing of the rig
+ROWS = {
+    "hil.delivery": set(),
+    "hil.recording": set(),
+    "hil.ports": {"hil.delivery"},
+    "hil.canbus": {"hil.ports", "hil.recording"},
+    "hil.devices": LOWER | {"hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
+    "hil.coreside": {"hil.canbus", "hil.recording", "hil.devices"},
+    "hil.run": {"hil.recording", "hil.rig"},  # above the rig: how a run ends, told to its user
+}
+HIL_ALLOWED = {part: {part, *LEAVES, *may} for part, may in ROWS.items()} | {leaf: {leaf} for leaf in LEAVES}
+
+
+def hil_part(module: str) -> str | None:
+    """The row of HIL_ALLOWED that bounds `module` (None: unbounded)."""
+    return next((p for p in HIL_ALLOWED if within(module, p)), None)
+
+
+def test_the_parts_of_hil_import_only_what_their_row_allows() -> None:
+    found = {}
+    for path in sorted((ROOT / "hil").rglob("*.py")):
+        if (part := hil_part(module_name(path))) and (bad := violations(part, path.read_text(), HIL_ALLOWED)):
+            found[str(path.relative_to(ROOT))] = bad
+    assert found == {}
+
+
+def test_the_rig_at_the_top_of_hil_imports_nothing_of_the_part_above_it() -> None:
+    found = {}
+    for path in sorted((ROOT / "hil").glob("*.py")):
+        if bad := [n for n in imported_modules(path.read_text()) if within(n, "hil.run")]:
+            found[path.name] = bad
+    assert found == {}
+
+
+def test_every_row_is_a_package_or_a_leaf_module_of_hil() -> None:
+    for part in HIL_ALLOWED:
+        path = ROOT / part.replace(".", "/")
+        assert (path / "__init__.py").is_file() or path.with_suffix(".py").is_file(), part
+
+
+def test_the_part_checker_catches_forbidden_imports() -> None:
+    assert hil_part("hil.ports.pty") == "hil.ports" and hil_part("hil.rig") is None
+    assert hil_part("hil.clock") == "hil.clock" and hil_part("hil.commands.run") is None
+    rig = "from hil.rig import Rig\nfrom hil import rigfile\n"
+    assert violations("hil.ports", rig, HIL_ALLOWED) == ["hil.rig", "hil.rigfile"]
+    assert violations("hil.run", rig, HIL_ALLOWED) == ["hil.rigfile"]
+    assert violations("hil.delivery", "from hil.ports.port import Port\n", HIL_ALLOWED) == ["hil.ports.port"]
+    assert violations("hil.recording", "def f():\n    import hil.canbus.hub\n", HIL_ALLOWED) == [
+        "hil.canbus.hub"]
+    assert violations("hil.clock", "from hil import profile\n", HIL_ALLOWED) == ["hil.profile"]
+    fine = "from hil.ports.pty import Pty\nfrom hil import clock\nimport can\nfrom core.protocols import co\n"
+    assert violations("hil.canbus", fine, HIL_ALLOWED) == []
 
 
 # -- the device registry: a device is named in its own module (hil/devices/NAME.py) and nowhere else of hil
@@ -155,8 +222,9 @@ def test_our_modules_import_each_other_without_cycles() -> None:
 
 def test_the_cycle_checker_finds_a_cycle_through_type_checking() -> None:
     sources = {
-        "hil.rig": "from hil.startup import StartUp\n",
-        "hil.startup": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from hil.rig import Rig\n",
+        "hil.rig": "from hil.coreside.startup import StartUp\n",
+        "hil.coreside.startup": (
+            "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from hil.rig import Rig\n"),
         "hil.clock": "",
         "hil.devices": "from hil.devices import mti\nfrom . import base\n",
         "hil.devices.mti": "from hil.devices.base import Device\n",
@@ -165,4 +233,4 @@ def test_the_cycle_checker_finds_a_cycle_through_type_checking() -> None:
     graph = import_graph(sources)
     assert graph["hil.devices"] == {"hil.devices.mti", "hil.devices.base"}
     assert graph["hil.devices.base"] == {"hil.clock"}
-    assert cycles(graph) == [["hil.rig", "hil.startup"]]
+    assert cycles(graph) == [["hil.coreside.startup", "hil.rig"]]
