@@ -238,7 +238,7 @@ class Rig:
             self.origin = r.first_cycle
             self.gate.cycling(r.first_cycle, self.links)
         length = self.spec.duration if duration is None else duration
-        end = self.origin + length
+        end = self.origin + length if self.gate is None else self.gate.end(self.origin + length)
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
         starting = self.core is not None and self.gate is None and self.startup is None
         if starting:

@@ -65,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if not rec.cycles:
         _fail(f"{args.recording}: no /core/cycle telemetry: not a run with the core")
         return exit_codes.USAGE
+    if rec.core_wait is None or rec.cycling is None:
+        _fail(f"{args.recording}: no /rig/core_wait or `cycling` event: not a lockstep run with the core")
+        return exit_codes.USAGE
     try:
         mcap = claim((args.out or args.recording.parent) / f"{args.recording.stem}-replay.mcap", args.force)
     except OutputExists as exc:
@@ -74,8 +77,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _replay(rec: reader.Recording, spec: RigSpec, mcap: Path, interrupts: Interrupts) -> int:
-    # the recorded run's length from its first cycle: the replay goes as far (its last answer included)
-    duration = rec.cycles[-1]["t"] - rec.cycles[0]["t"] + spec.cycle_lag + 1.0 / 50
+    # the recorded run ended at the boundary of the last cycle its rig waited for (hil.rig): the replay
+    # waits for as many (the telemetry also has the cycles the core ran ahead, which nobody waited for)
+    assert rec.core_wait is not None and rec.cycling is not None
+    duration = (rec.core_wait["cycles"] - 1) * rec.cycling["period"] + spec.cycle_lag
     with run_folder("replay") as work, replay_rig(spec, rec, Path(work), mcap) as rig:
         interrupts.arm(rig)
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))
