@@ -14,7 +14,7 @@ from test_core_app import check_grid
 
 from conftest import kernel_sets_slices, lead_hil, project_env
 from core.protocols import canopen as co
-from hil.fair_slice import LONG_SLICE
+from hil.delivery.fair_slice import LONG_SLICE
 
 pytestmark = pytest.mark.slow  # each a run of the core's process: 12-37 s on an idle machine, 60-70 s loaded
 
@@ -87,7 +87,7 @@ def test_in_real_time_the_core_leads_without_a_fault(tmp_path: Path) -> None:
     assert cycles[-1]["t"] - cycles[0]["t"] >= 2.5
     assert not [c["drives"]["fault"] for c in cycles if c["drives"]["fault"]]
     assert max(c["command"]["v"] for c in cycles) > 0.02
-    # the rig's threads ran with the long slice (hil.fair_slice), the core's process with the default
+    # the rig's threads ran with the long slice (hil.delivery.fair_slice), the core's process with the default
     sched = json.loads(rec["/rig/scheduling"][0][1])
     if kernel_sets_slices() is None:
         assert sched["rig_slice_ms"] == LONG_SLICE * 1e3

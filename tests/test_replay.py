@@ -11,10 +11,10 @@ from typing import Any
 import pytest
 
 from conftest import lead_hil, project_env
-from hil import recording
-from hil.recording import Chunk, Frame, Recording
+from hil.recording import reader
+from hil.recording.reader import Chunk, Frame, Recording
+from hil.recording.replay_device import ReplayDevice
 from hil.replay import compare
-from hil.replay_device import ReplayDevice
 
 T0, PERIOD = 3.64, 0.02
 
@@ -72,7 +72,7 @@ def test_a_replayed_run_agrees_with_its_recording_and_a_change_is_found(tmp_path
                           env=project_env())
     assert done.returncode == 0, done.stdout + done.stderr
     assert "no divergence" in done.stdout
-    rec, rep = recording.read(original), recording.read(tmp_path / "walk-seed0-replay.mcap")
+    rec, rep = reader.read(original), reader.read(tmp_path / "walk-seed0-replay.mcap")
     assert rec.core_wait is not None and rec.core_wait["cycles"] == 49  # T_0 + 0.96 s + cycle_lag: the end
     assert rep.core_wait == rec.core_wait  # as many cycles waited for, none timed out
     assert len(rep.cycles) >= 49 and len(rec.cycles) >= 49  # and maybe those the core ran ahead
@@ -89,4 +89,4 @@ def test_a_replayed_run_agrees_with_its_recording_and_a_change_is_found(tmp_path
     again = subprocess.run(lead_hil("replay", str(original)), capture_output=True, text=True, timeout=300,
                            env=project_env())
     assert again.returncode == 2 and "walk-seed0-replay.mcap exists: give --force" in again.stderr
-    assert recording.read(tmp_path / "walk-seed0-replay.mcap").cycles == rep.cycles
+    assert reader.read(tmp_path / "walk-seed0-replay.mcap").cycles == rep.cycles

@@ -9,11 +9,11 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from hil.canhub import CanHub
-from hil.cycle_wait import CycleWait
+from hil.canbus.hub import CanHub
+from hil.coreside.cycle_wait import CycleWait
+from hil.coreside.telemetry_sink import TelemetrySink
 from hil.devices.link import SerialLink
 from hil.profile import Profile
-from hil.telemetry_sink import TelemetrySink
 
 PART = "core wait"  # the waits' name in the rig's profile
 
@@ -37,7 +37,7 @@ class CoreGate:
         self.cycles.restart()
         self.frames = True
         for link in links:
-            link.forget_awaited()  # start-up's frames were taken before `cycling` (hil.startup)
+            link.forget_awaited()  # start-up's frames were taken before `cycling` (hil.coreside.startup)
 
     def boundary(self, cycle: int | None = None) -> float:
         """When the rig waits for the answer to its `cycle`-th cycle (from 1; default the next): T_k + lag."""
