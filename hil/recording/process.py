@@ -126,8 +126,8 @@ class RecorderProcess:
             finally:
                 self._conn.close()
                 status = self._proc.wait()
-        if status != 0:
-            raise RecorderError(f"the recorder's process failed (exit status {status})")
+        if status != 0:  # killed, or failed to finish the file: said as wherever else its end is found
+            raise RecorderError(self.ended(status))
 
 
 def serve(conn: Connection, output: Path, chunk_size: int) -> None:
