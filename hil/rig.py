@@ -54,6 +54,10 @@ class Scenario:
     policy: Callable[[RigSpec], UserPolicy]
     drive_command: Command
     start_press: float | None = None  # s after the run's origin at which the user presses start (0.2 s)
+    # the core's [navigation] (its configuration file says the mode, never the harness at run time)
+    mode: str = "lead"  # "lead" (the user steers, test 3) | "waypoints" (autonomous, test 2)
+    waypoints: tuple[tuple[float, float], ...] = ()  # world m, in order (waypoints mode)
+    laps: int = 1
 
 
 @dataclass
