@@ -38,6 +38,7 @@ from hil.recording.process import RecorderProcess
 from hil.rigfile import RigSpec
 from hil.run_watch import RunWatch
 from hil.truth_cache import TruthCache
+from hil.verdict import Evaluation
 from hil.world_stage import Stage, WorldStage
 from pybullet_world.policy import UserPolicy
 
@@ -58,6 +59,8 @@ class Scenario:
     mode: str = "lead"  # "lead" (the user steers, test 3) | "waypoints" (autonomous, test 2)
     waypoints: tuple[tuple[float, float], ...] = ()  # world m, in order (waypoints mode)
     laps: int = 1
+    duration: float | None = None  # s of world time when the command line does not say (else the rig file's)
+    evaluate: Callable[[Path], Evaluation] | None = None  # the verdict, from the finished recording
 
 
 @dataclass

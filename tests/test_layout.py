@@ -71,7 +71,7 @@ def test_the_checker_catches_forbidden_imports() -> None:
 # -- the parts of hil (docs/architecture.md): hil.NAME.* is the part hil.NAME, bounded by its row below.
 # LEAVES import nothing of hil and every part may use them. The rig, at hil's top, may import every part
 # but hil.run, the one above it; the tree's ends (commands, emulate, scenarios) anything.
-LEAVES = {"hil.arguments", "hil.child_env", "hil.clock", "hil.peer_died", "hil.profile"}
+LEAVES = {"hil.arguments", "hil.child_env", "hil.clock", "hil.peer_died", "hil.profile", "hil.verdict"}
 LOWER = {"hil.ports", "hil.canbus", "hil.delivery", "hil.recording"}  # nothing of the rig
 ROWS = {
     "hil.delivery": set(),
@@ -170,7 +170,14 @@ def imports_of(module: str, source: str, modules: set[str]) -> set[str]:
                 base = ".".join([*up, base] if base else up)
             names = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
         out |= {n for n in names if n in modules and n != module}
-    return out
+    # importing a.b.c first runs a.b's __init__ (unless `module` is inside a.b, which is then already loading)
+    inits = {p for n in out for p in _packages_of(n) if p in modules}
+    return out | {p for p in inits if p != module and not module.startswith(p + ".")}
+
+
+def _packages_of(module: str) -> list[str]:
+    parts = module.split(".")
+    return [".".join(parts[:i]) for i in range(1, len(parts))]
 
 
 def import_graph(sources: dict[str, str]) -> dict[str, set[str]]:
@@ -234,3 +241,15 @@ def test_the_cycle_checker_finds_a_cycle_through_type_checking() -> None:
     assert graph["hil.devices"] == {"hil.devices.mti", "hil.devices.base"}
     assert graph["hil.devices.base"] == {"hil.clock"}
     assert cycles(graph) == [["hil.coreside.startup", "hil.rig"]]
+
+
+def test_the_cycle_checker_counts_a_package_init_run_by_an_import_of_its_module() -> None:
+    sources = {  # hil.rig -> hil.scenarios.verdict runs hil/scenarios/__init__, which imports hil.rig
+        "hil.rig": "from hil.scenarios.verdict import Evaluation\n",
+        "hil.scenarios": "from hil.rig import Scenario\nfrom hil.scenarios import walk\n",
+        "hil.scenarios.verdict": "",
+        "hil.scenarios.walk": "from hil.scenarios.verdict import Evaluation\nfrom hil.rig import Scenario\n",
+    }
+    graph = import_graph(sources)
+    assert graph["hil.scenarios.walk"] == {"hil.scenarios.verdict", "hil.rig"}  # its own package: loading
+    assert cycles(graph) == [["hil.rig", "hil.scenarios", "hil.scenarios.walk"]]

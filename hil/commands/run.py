@@ -18,15 +18,13 @@ from hil.coreside.process import CoreProcess
 from hil.coreside.startup import StartUpError
 from hil.devices import start_streams
 from hil.peer_died import how_it_ended
-from hil.rig import Rig, RunReport, Scenario
+from hil.rig import Rig, RunReport
 from hil.run import exit_codes
 from hil.run.folder import run_folder
 from hil.run.interrupts import Interrupts
 from hil.run.outcome import fail, guarded, start_failed
 from hil.run.output import OutputExists, claim
-from hil.scenarios import walk
-
-SCENARIOS: dict[str, Scenario] = {"walk": walk.SCENARIO}
+from hil.scenarios import SCENARIOS
 
 
 def register(sub: Any) -> None:

@@ -1,0 +1,8 @@
+"""The scenarios `lead-hil run` knows, by name: one module each (hil/scenarios/NAME.py)."""
+
+from __future__ import annotations
+
+from hil.rig import Scenario
+from hil.scenarios import walk
+
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (walk.SCENARIO,)}
