@@ -76,6 +76,7 @@ LOWER = {"hil.ports", "hil.canbus", "hil.delivery", "hil.recording"}  # nothing 
 ROWS = {
     "hil.delivery": set(),
     "hil.recording": set(),
+    "hil.faults": set(),
     "hil.ports": {"hil.delivery"},
     "hil.canbus": {"hil.ports", "hil.recording"},
     "hil.devices": LOWER | {"hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
