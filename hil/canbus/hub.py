@@ -239,6 +239,12 @@ class CanHub:
             self._faults.append(rule)
         return rule
 
+    def remove_fault(self, rule: FaultRule) -> None:
+        """End a rule that `add_fault` made (a fault with a duration ends)."""
+        with self._lock:
+            if rule in self._faults:
+                self._faults.remove(rule)
+
     def clear_faults(self) -> None:
         with self._lock:
             self._faults.clear()
