@@ -52,7 +52,8 @@ def test_a_line_s_faults_act_while_they_last_and_are_recorded_when_they_took_eff
     recorded = messages(mcap)
     topic, _, first = recorded[0]
     assert topic == SCHEDULE_TOPIC and Schedule.from_json(first, KINDS).faults == schedule.faults
-    events = [(round(t, 2), d["kind"], d["edge"], d["scheduled"]) for tp, t, d in recorded if tp == EVENT_TOPIC]
+    events = [(round(t, 2), d["kind"], d["edge"], d["scheduled"])
+              for tp, t, d in recorded if tp == EVENT_TOPIC]
     assert events == [(1.25, "serial.unplug", "start", 1.25), (1.75, "serial.unplug", "end", 1.75),
                       (2.25, "serial.noise", "start", 2.25), (3.25, "serial.noise", "end", 3.25)]
 
