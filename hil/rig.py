@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from core import description
+from core.config import ConfigError
 from core.description import RobotDescription
 from hil.canbus.hub import CanHub, bus_config
 from hil.canbus.listener import BusListener
@@ -33,6 +34,9 @@ from hil.delivery.fair_slice import LONG_SLICE, get_slice, kernel_default, set_s
 from hil.delivery.process import DeliveryProcess
 from hil.devices.base import Build, Bus
 from hil.devices.link import SerialLink, on_time
+from hil.faults.fault import Fault
+from hil.faults.runner import Actor, FaultRunner
+from hil.faults.schedule import Schedule
 from hil.profile import Profile
 from hil.recording.process import RecorderProcess
 from hil.rigfile import RigSpec
@@ -97,6 +101,7 @@ class Rig:
         self.world = self.stage.world
         self.truth = TruthCache(self.world, self.profile, self.recorder)
         self.links: list[SerialLink] = []
+        self.actors: dict[str, Actor] = {}  # a fault's target -> what acts it (built with the devices)
         self.where: dict[str, Any] = {}  # device -> what the core opens (emulated devices)
         self.bus: Bus | None = None  # the emulated devices' CAN bus
         self.hub: CanHub | None = None  # its hub
@@ -117,6 +122,9 @@ class Rig:
         self.watch = RunWatch(self)  # a dead peer ends the run (hil.run_watch)
         try:
             self._build()
+            # the faults are data, recorded with the run; a replay's are in the bytes it plays back
+            self.faults = FaultRunner(Schedule(spec.faults if stage is None else ()), self._actor,
+                                      self.recorder)
             if isinstance(self.clock, RealtimeClock):
                 self.deliveries = on_time(self.links, self.clock)
         except BaseException:
@@ -127,8 +135,7 @@ class Rig:
                                        "clock": "realtime" if spec.realtime else "lockstep",
                                        "emulated": " ".join(n for n in spec.devices if spec.emulated(n)),
                                        "long_slice": self.slice_refused or f"{LONG_SLICE * 1e3:g} ms"})
-        # The fault schedule is data, recorded with the run (none yet: the fault campaign comes later).
-        self.recorder.json("/faults/schedule", 0.0, {"faults": []})
+        self.faults.record_schedule(0.0)
 
     # -- building ---------------------------------------------------------------------------------------
     def _builder(self) -> Build:
@@ -147,7 +154,7 @@ class Rig:
 
     def _take(self, b: Build) -> None:
         """What the devices were built into (also after a failure: `close` closes it)."""
-        self.bus, self.listener = b.bus, b.listener
+        self.bus, self.listener, self.actors = b.bus, b.listener, b.actors
         self.hub = None if b.bus is None else b.bus.hub
 
     def _start_bus(self) -> None:
@@ -161,6 +168,13 @@ class Rig:
             assert self.bus is not None and self.hub is not None
             self.gate = CoreGate(self.hub, self.bus.nodes, self.period, self.spec.cycle_lag,
                                  self.spec.core_timeout, self.telemetry, self.profile)
+
+    def _actor(self, f: Fault) -> Actor:
+        """Who acts a fault on this rig: a device emulated here (its line, its bus, its emulator)."""
+        if f.target not in self.actors:
+            raise ConfigError(self.spec.file, f"faults: {f.text()}",
+                              f"nothing on this rig acts on {f.target!r} (a real device, or not emulated)")
+        return self.actors[f.target]
 
     @property
     def period(self) -> float:
@@ -191,6 +205,8 @@ class Rig:
         """Everything due at t (the clock stands at t): a physics step if one is due, the serial devices,
         the CAN side, the truth record. Returns how many emissions were written."""
         world = self.world
+        if self._begun:
+            self.faults.step(t, self.origin)
         physics = t >= world.t + world.dt - 1e-12
         if physics:
             with self.profile.part("physics"):

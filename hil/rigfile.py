@@ -14,6 +14,8 @@ from hil.arguments import DURATIONS, SEEDS, directory_problem
 from hil.delivery.timing import LEAD
 from hil.devices import DEVICES
 from hil.devices.base import DeviceSpec
+from hil.fault_kinds import KINDS
+from hil.faults.fault import Fault, from_section
 from hil.recording.writer import CHUNK_SIZE
 
 DEFAULT_PATH = Path(__file__).parent / "data" / "rig.toml"
@@ -38,6 +40,8 @@ class RigSpec:
     core_start_at: float  # world time at which the core's process starts (the devices power on at 0)
     out: Path
     chunk_size: int
+    faults: tuple[Fault, ...] = ()  # the rig file's [[faults]], then the command line's --fault
+
 
     def emulated(self, name: str) -> bool:
         return self.devices[name].emulated
@@ -54,8 +58,10 @@ def _device(sec: Section, name: str) -> DeviceSpec:
 
 
 def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: float | None = None,
-         realtime: bool | None = None, out: str | Path | None = None, core: bool | None = None) -> RigSpec:
-    """Read a rig file; the keyword arguments (the command line's) override the file's values."""
+         realtime: bool | None = None, out: str | Path | None = None, core: bool | None = None,
+         faults: tuple[Fault, ...] = ()) -> RigSpec:
+    """Read a rig file; the keyword arguments (the command line's) override the file's values, and its
+    faults come after the file's."""
     top = Section.load(path)
     world, clock, rec, core_sec = (top.optional_table(n) for n in ("world", "clock", "recorder", "core"))
     devs = top.table("devices")
@@ -96,6 +102,8 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         core_start_at=core_sec.number("start_at", 1.0, min=0.0, max=60.0),
         out=Path(file_out if out is None else out),
         chunk_size=rec.integer("chunk_size", CHUNK_SIZE, min=1024, max=64 << 20),  # bytes: in memory
+        faults=(*(from_section(f, KINDS) for f in (top.tables("faults") if top.has("faults") else [])),
+                *faults),
     )
     for sec in (world, clock, rec, core_sec, devs, top):
         sec.finish()

@@ -76,10 +76,10 @@ LOWER = {"hil.ports", "hil.canbus", "hil.delivery", "hil.recording"}  # nothing 
 ROWS = {
     "hil.delivery": set(),
     "hil.recording": set(),
-    "hil.faults": set(),
+    "hil.faults": {"hil.canbus"},  # the hub acts the bus's faults
     "hil.ports": {"hil.delivery"},
     "hil.canbus": {"hil.ports", "hil.recording"},
-    "hil.devices": LOWER | {"hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
+    "hil.devices": LOWER | {"hil.faults", "hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
     "hil.coreside": {"hil.canbus", "hil.recording", "hil.devices"},
     "hil.run": {"hil.recording", "hil.rig"},  # above the rig: how a run ends, told to its user
 }

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from core.config import Section
 from core.eds_file import CAN_BITRATES
 from firmware_emulators.can_device import CanFrame
@@ -18,6 +20,7 @@ from hil.canbus.hub import BusFrame, CanHub, Fate, LocalNode, bus_config
 from hil.canbus.listener import SHARED, BusListener
 from hil.canbus.scripted_master import ScriptedMaster
 from hil.devices.base import Build, Device, DeviceSpec
+from hil.faults.can import SIDES, CanFaults, DriveOnBus
 from hil.recording.reader import Frame, Recording
 from hil.recording.replay_device import NS
 from hil.recording.writer import Records
@@ -157,6 +160,7 @@ class ReplayBus:
 
 class Drives(Device):
     name = NAME
+    serial_line = False  # a CAN bus (the can.* and drive.* faults)
 
     def real(self, sec: Section) -> DeviceSpec:
         can = sec.table("can")
@@ -190,6 +194,10 @@ class Drives(Device):
                                     wheel_radius=d.base.wheel_radius, track_width=d.base.track_width,
                                     gear_ratio=d.base.gear_ratio, counts=d.motor.encoder_counts)
         b.bus = DriveBus(hub, drives, master, b.world, b.truth)
+        on_bus = {side: DriveOnBus(n, dn.node.number, dn.drive) for side, n, dn in zip(SIDES, NODES, drives,
+                                                                                        strict=True)}
+        faults = CanFaults(hub, on_bus, np.random.default_rng((b.seed, 0xCA)))
+        b.actors |= {"bus": faults} | dict.fromkeys(SIDES, faults)
 
     def build_real(self, b: Build, spec: DeviceSpec) -> None:
         if spec.options["record"]:

@@ -47,6 +47,7 @@ class KinectLink(SerialLink):
 
     WORKER: ClassVar[str] = NAME
     WORKER_FIFO: ClassVar[bool] = False
+    LINE_FAULTS: ClassVar[bool] = False  # a socket of frames, not a serial line
 
     device: KinectEmulator  # type: ignore[assignment]  # a SerialDevice but for its baud rate (USB)
     render: Callable[[int, int], Any] = field(default=lambda w, h: None)
@@ -94,6 +95,7 @@ def kinect_chunks(requests: list[Chunk], depth: list[tuple[float, NDArray[np.uin
 class Kinect(Device):
     name = NAME
     seed_offset = 4
+    serial_line = False  # a Unix socket of depth frames (its faults are its own)
 
     def real(self, sec: Section) -> DeviceSpec:
         return DeviceSpec(NAME, False, sec.text("uri"))

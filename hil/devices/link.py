@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 from firmware_emulators.serial_device import Emission, SerialDevice
 from hil.clock import RealtimeClock
 from hil.delivery.process import DeliveryProcess, Outlet
+from hil.faults.line import LineFaults
 from hil.ports.port import Port
 from hil.recording.writer import Records
 
@@ -27,6 +28,7 @@ class SerialLink:
     # the real-time delivery worker its writes go to, and whether that one runs under SCHED_FIFO
     WORKER: ClassVar[str] = "serial lines"
     WORKER_FIFO: ClassVar[bool] = True
+    LINE_FAULTS: ClassVar[bool] = True  # a serial line that the serial.* faults can disturb
 
     name: str
     device: SerialDevice[Any]
@@ -37,6 +39,7 @@ class SerialLink:
     rx: bytes = b""
     bytes_out: int = 0
     send: Callable[[Emission], object] | None = None  # real time: to a delivery worker (default: at once)
+    line: LineFaults | None = None  # the faults on its line (what the host receives instead)
     # the device's next event as of its last step: only a step or host bytes change it, and the rig's
     # loop asks for it at every event of every device
     next_at: float | None = field(default=None, init=False)
@@ -53,8 +56,8 @@ class SerialLink:
     def poll(self, t: float) -> None:
         data = self.port.read()
         if data:
-            self.recorder.serial(t, self.name, "host_to_device", data)
-            self.rx += data
+            self.recorder.serial(t, self.name, "host_to_device", data)  # as the host sent it
+            self.rx += data if self.line is None else self.line.to_device(data)
 
     def due(self, t: float) -> bool:
         nxt = self.next_at
@@ -75,7 +78,12 @@ class SerialLink:
         return self.device.step(t, rx)
 
     def write(self, e: Emission, t: float | None = None) -> None:
-        """Send an emission (at rig time t, if known: recorded with it when that is not its own time)."""
+        """Send an emission (at rig time t, if known: recorded with it when that is not its own time).
+        Recorded is what the host receives: after the line's faults."""
+        if self.line is not None and self.line.active:
+            e = Emission(e.t, self.line.to_host(e.data))
+            if not e.data:
+                return
         self._send(e)
         self.recorder.serial(e.t, self.name, "device_to_host", e.data, written=t)
 
