@@ -138,6 +138,11 @@ class MtiEmulator:
             self._advance(t, out)
         return out
 
+    def reset(self, t: float) -> None:
+        """A reset at harness time t (a brown-out, the watchdog): it boots again and, unless the host
+        answers its WakeUp, measures with its stored configuration."""
+        self._reboot(t)
+
     # ------------------------------------------------------------------ time
     def _device_time(self, t: float) -> float:
         return (t - self.power_on) * self.clock_scale

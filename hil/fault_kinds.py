@@ -1,5 +1,5 @@
 """Every fault kind the rig can act, by name: the serial lines' (on each device whose emulated link is a
-serial line), the bus's and the drives' (hil/faults)."""
+serial line), the bus's and the drives' (hil/faults), and each device's own (hil/devices)."""
 
 from __future__ import annotations
 
@@ -8,4 +8,5 @@ from hil.faults import can, serial_line
 from hil.faults.kind import FaultKind, registry
 
 SERIAL_LINES = tuple(name for name, d in DEVICES.items() if d.serial_line)
-KINDS: dict[str, FaultKind] = registry(serial_line.kinds(SERIAL_LINES), can.KINDS)
+KINDS: dict[str, FaultKind] = registry(serial_line.kinds(SERIAL_LINES), can.KINDS,
+                                      *(d.fault_kinds for d in DEVICES.values()))

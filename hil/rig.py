@@ -101,7 +101,7 @@ class Rig:
         self.world = self.stage.world
         self.truth = TruthCache(self.world, self.profile, self.recorder)
         self.links: list[SerialLink] = []
-        self.actors: dict[str, Actor] = {}  # a fault's target -> what acts it (built with the devices)
+        self.actors: dict[tuple[str, str], Actor] = {}  # (fault family, target) -> what acts it (built)
         self.where: dict[str, Any] = {}  # device -> what the core opens (emulated devices)
         self.bus: Bus | None = None  # the emulated devices' CAN bus
         self.hub: CanHub | None = None  # its hub
@@ -171,10 +171,11 @@ class Rig:
 
     def _actor(self, f: Fault) -> Actor:
         """Who acts a fault on this rig: a device emulated here (its line, its bus, its emulator)."""
-        if f.target not in self.actors:
+        actor = self.actors.get((f.kind.partition(".")[0], f.target))
+        if actor is None:
             raise ConfigError(self.spec.file, f"faults: {f.text()}",
                               f"nothing on this rig acts on {f.target!r} (a real device, or not emulated)")
-        return self.actors[f.target]
+        return actor
 
     @property
     def period(self) -> float:

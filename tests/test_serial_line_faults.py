@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil.faults.serial_line import baud, line_bits, loss, noise
+from hil.faults.serial_line import baud, corrupt, drop, line_bits, loss, noise
 
 data = st.binary(max_size=300)
 seeds = st.integers(0, 2**32 - 1)
@@ -55,3 +55,11 @@ def test_noise_and_loss_hit_about_p_of_the_bytes() -> None:
     rng = np.random.default_rng(1)
     assert abs(sum(b != 0 for b in noise(d, 0.01, rng)) - 1000) < 150
     assert abs(len(loss(d, 0.05, rng)) - 95_000) < 700
+
+
+@given(st.binary(min_size=1, max_size=64), seeds)
+def test_a_corrupted_frame_differs_in_exactly_one_bit(d: bytes, seed: int) -> None:
+    got = corrupt(d, 1.0, np.random.default_rng(seed))
+    assert len(got) == len(d) and sum(bin(a ^ b).count("1") for a, b in zip(d, got, strict=True)) == 1
+    assert corrupt(d, 0.0, np.random.default_rng(seed)) == d
+    assert drop(d, 1.0, np.random.default_rng(seed)) == b"" and drop(d, 0.0, np.random.default_rng(seed)) == d

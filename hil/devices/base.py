@@ -23,6 +23,7 @@ from hil.canbus.hub import CanHub
 from hil.canbus.listener import BusListener
 from hil.canbus.scripted_master import Command
 from hil.devices.link import SerialLink
+from hil.faults.kind import FaultKind
 from hil.faults.line import LineFaults
 from hil.faults.runner import Actor
 from hil.ports.pty import PtyPort
@@ -75,14 +76,15 @@ class Build:
     bus: Bus | None = None
     listener: BusListener | None = None  # a real shared bus, recorded
     where: dict[str, Any] = field(default_factory=dict)  # device -> what the core opens (emulated ones)
-    actors: dict[str, Actor] = field(default_factory=dict)  # a fault's target -> what acts it (hil.faults)
+    # (a fault kind's family, its target) -> what acts it (hil.faults): ("serial", "mti"), ("can", "bus")
+    actors: dict[tuple[str, str], Actor] = field(default_factory=dict)
 
     def add(self, link: SerialLink) -> None:
         self.links.append(link)
         self.where[link.name] = link.where
         if link.LINE_FAULTS:  # its line's own generator: a fault on one line draws nothing from another's
             rng = np.random.default_rng((self.seed, len(self.links)))
-            link.line = self.actors[link.name] = LineFaults(rng)
+            link.line = self.actors["serial", link.name] = LineFaults(rng)
 
     def serial(self, name: str, device: SerialDevice[Any], truth: Callable[[], Any],
                link: type[SerialLink] = SerialLink) -> None:
@@ -99,6 +101,7 @@ class Device(ABC):
     seed_offset: ClassVar[int] = 0
     core_model: ClassVar[str] = ""  # a serial device's model, as the core's schema names it
     serial_line: ClassVar[bool] = True  # its emulated link is a serial line (the serial.* faults' target)
+    fault_kinds: ClassVar[tuple[FaultKind, ...]] = ()  # its own faults (NAME.what), acted by its build
 
     # -- the rig file -----------------------------------------------------------------------------------
     def real(self, sec: Section) -> DeviceSpec:

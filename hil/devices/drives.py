@@ -197,7 +197,8 @@ class Drives(Device):
         on_bus = {side: DriveOnBus(n, dn.node.number, dn.drive) for side, n, dn in zip(SIDES, NODES, drives,
                                                                                         strict=True)}
         faults = CanFaults(hub, on_bus, np.random.default_rng((b.seed, 0xCA)))
-        b.actors |= {"bus": faults} | dict.fromkeys(SIDES, faults)
+        b.actors |= {("can", "bus"): faults} | {(family, side): faults for family in ("can", "drive")
+                                                for side in SIDES}
 
     def build_real(self, b: Build, spec: DeviceSpec) -> None:
         if spec.options["record"]:

@@ -27,6 +27,7 @@ class LineFaults:
         return any(f.kind == "serial.unplug" for f in self.active)
 
     def to_host(self, data: bytes) -> bytes:
+        """One emission (a frame) as the host receives it."""
         for f in self.active:
             if f.kind == "serial.unplug":
                 return b""
@@ -36,6 +37,10 @@ class LineFaults:
                 data = serial_line.loss(data, float(f.params["p"]), self.rng)
             elif f.kind == "serial.baud":
                 data = serial_line.baud(data, float(f.params["ratio"]))
+            elif f.kind == "serial.drop":
+                data = serial_line.drop(data, float(f.params["p"]), self.rng)
+            elif f.kind == "serial.corrupt":
+                data = serial_line.corrupt(data, float(f.params["p"]), self.rng)
         return data
 
     def to_device(self, data: bytes) -> bytes:

@@ -7,7 +7,9 @@ what the device sent. Pure: bytes in, bytes out, randomness from the generator i
   bit as a UART receiver does: it waits for a start bit's falling edge, samples each of 8 data bits and
   the stop bit at their centres on its own clock, and drops a byte whose stop bit is not 1 (a framing
   error), so the bytes it makes up depend on the whole stream as they do on a real line;
-- unplug: nothing arrives.
+- unplug: nothing arrives;
+- drop / corrupt: a whole emission (one frame, packet or reply of the device) lost, or one bit of it
+  flipped, with probability `p` each (a checksum or CRC error the host must find).
 """
 
 from __future__ import annotations
@@ -33,6 +35,19 @@ def loss(data: bytes, p: float, rng: np.random.Generator) -> bytes:
         return data
     a = np.frombuffer(data, dtype=np.uint8)
     return a[rng.random(a.size) >= p].tobytes()
+
+
+def drop(data: bytes, p: float, rng: np.random.Generator) -> bytes:
+    return b"" if data and rng.random() < p else data
+
+
+def corrupt(data: bytes, p: float, rng: np.random.Generator) -> bytes:
+    if not data or rng.random() >= p:
+        return data
+    a = bytearray(data)
+    i = int(rng.integers(0, len(a)))
+    a[i] ^= 1 << int(rng.integers(0, 8))
+    return bytes(a)
 
 
 def line_bits(data: bytes) -> np.ndarray:
@@ -80,4 +95,8 @@ def kinds(serial_devices: tuple[str, ...]) -> list[FaultKind]:
         FaultKind("serial.baud", "the host reads at ratio x the device's baud rate", serial_devices,
                   (Param("ratio", 2.0, 0.1, 10.0),), needs_duration=True),
         FaultKind("serial.unplug", "the cable pulled: nothing arrives", serial_devices, needs_duration=True),
+        FaultKind("serial.drop", "whole frames lost, each with probability p", serial_devices,
+                  (Param("p", 0.1, 0.0, 1.0, help="probability per frame"),), needs_duration=True),
+        FaultKind("serial.corrupt", "one bit flipped in a frame, each with probability p", serial_devices,
+                  (Param("p", 0.1, 0.0, 1.0, help="probability per frame"),), needs_duration=True),
     ]
