@@ -60,6 +60,13 @@ class EncoderBoard:
             self._presses[1] += 1
         self.truth = truth
 
+    def reset(self, t: float) -> None:
+        """A reset at harness time t (a brown-out, the watchdog): the board's clock, frame sequence and
+        rate start again from power-up; its encoders go on turning (their PWM does not restart)."""
+        self.power_on = self._epoch = self._line_free = t
+        self.rate, self._n, self._seq = eb.DEFAULT_RATE, 1, 0
+        self._presses = [0, 0]
+
     def _frame_time(self, n: int) -> float:
         return self._epoch + n / self.rate / self.clock_scale
 

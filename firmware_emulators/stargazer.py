@@ -82,6 +82,8 @@ class StarGazer:
         self._update_at: float | None = None
         self._stops_to_miss = 0
         self.ignored = 0  # commands or parameters the firmware does not know
+        self.blinded = False  # the camera sees no landmark (a covered lens, glare): DeadZone
+        self.misread_id: int | None = None  # every landmark read as this id (a damaged or wrong mark)
 
     @property
     def command_stats(self) -> DecodeStats:
@@ -115,7 +117,7 @@ class StarGazer:
         return lm, cl * dx + sl * dy, -sl * dx + cl * dy, tr.heading - lm.yaw
 
     def _result(self, mode: str) -> bytes:
-        seen = self._in_view()
+        seen = None if self.blinded else self._in_view()
         if seen is None:
             return sg.DEAD_ZONE.encode()
         lm, x, y, heading = seen
@@ -123,7 +125,8 @@ class StarGazer:
         angle = -math.degrees(heading) + n[2] * self.angle_sigma_deg  # the firmware's sign: see the codec
         angle = (angle + 180.0) % 360.0 - 180.0
         z = (lm.z - self._truth.sensor_height) * 100.0
-        return Pose(lm.id, angle, x * 100.0 + n[0] * self.position_sigma_cm,
+        mark = lm.id if self.misread_id is None else self.misread_id
+        return Pose(mark, angle, x * 100.0 + n[0] * self.position_sigma_cm,
                     y * 100.0 + n[1] * self.position_sigma_cm, z, mode).encode()
 
     # ------------------------------------------------------------ the device

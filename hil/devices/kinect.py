@@ -20,6 +20,8 @@ from firmware_emulators.kinect_wire import Mode, decode_frame, encode_frame, enc
 from firmware_emulators.serial_device import Emission
 from hil.devices.base import Build, Device, DeviceSpec
 from hil.devices.link import SerialLink
+from hil.faults.kind import FaultKind, Param
+from hil.faults.line import LineFaults
 from hil.openni2_folder import FOLDER, SOCKET_ENV
 from hil.ports.unix_socket import UnixSocketServer
 from hil.recording.reader import Chunk, Recording
@@ -69,6 +71,8 @@ class KinectLink(SerialLink):
         return emu.step(t, rx)  # a new mode's first frame is due a tick later
 
     def write(self, e: Emission, t: float | None = None) -> None:
+        if self.line is not None and not self.line.to_host(e.data):
+            return  # a frame dropped, or the device unplugged: the host never sees it
         self._send(e)
         frame = decode_frame(e.data)
         self.last_frame_us = frame.timestamp_us
@@ -96,6 +100,11 @@ class Kinect(Device):
     name = NAME
     seed_offset = 4
     serial_line = False  # a Unix socket of depth frames (its faults are its own)
+    fault_kinds = (
+        FaultKind("kinect.drop", "depth frames lost on the USB link, each with probability p", (NAME,),
+                  (Param("p", 0.5, 0.0, 1.0, help="probability per frame"),), needs_duration=True),
+        FaultKind("kinect.unplug", "the Kinect unplugged: no frame arrives", (NAME,), needs_duration=True),
+    )
 
     def real(self, sec: Section) -> DeviceSpec:
         return DeviceSpec(NAME, False, sec.text("uri"))
@@ -111,8 +120,10 @@ class Kinect(Device):
 
         def render(width: int, height: int) -> Any:
             return tr.get(("depth", width, height), lambda: w.depth(width, height), "depth")
-        b.add(KinectLink(NAME, KinectEmulator(b.seed + self.seed_offset), sock, lambda: None,
-                         b.recorder, str(sock.path), render=render))
+        link = KinectLink(NAME, KinectEmulator(b.seed + self.seed_offset), sock, lambda: None,
+                          b.recorder, str(sock.path), render=render)
+        link.line = b.actors[NAME, NAME] = LineFaults(np.random.default_rng((b.seed, 0x4B)))
+        b.add(link)
 
     def replay(self, b: Build, spec: DeviceSpec, rec: Recording) -> None:
         if rec.depth:

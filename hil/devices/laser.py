@@ -17,6 +17,9 @@ from firmware_emulators.utm30lx import Utm30lx
 from hil.arguments import PORTS
 from hil.devices.base import Build, Device, DeviceSpec
 from hil.devices.link import SerialLink
+from hil.faults.fault import Fault
+from hil.faults.kind import FaultKind, Param
+from hil.faults.sensor import SensorFaults
 from hil.ports.tcp import TcpPort
 from hil.stream_hosts import SocketHost, write_to_pty
 from hil.truth_cache import TruthCache
@@ -63,10 +66,23 @@ class LaserLink(SerialLink):
                                          (m.start + (len(mm) - 1) * m.group - spec.afrt) * step, ranges)
 
 
+STEP = (FOV[1] - FOV[0]) / 1080  # rad between the 1081 rays
+
+
+def no_echo(ranges: np.ndarray, f: Fault) -> np.ndarray:
+    """No echo between two bearings (deg, the laser's frame): glass, a black surface, sunlight."""
+    lo, hi = sorted((math.radians(float(f.params["from_deg"])), math.radians(float(f.params["to_deg"]))))
+    bearing = FOV[0] + STEP * np.arange(ranges.size)
+    return np.where((bearing >= lo) & (bearing <= hi), np.inf, ranges)
+
+
 class Laser(Device):
     name = NAME
     seed_offset = 2
     core_model = "utm-30lx"
+    fault_kinds = (FaultKind("laser.noecho", "no echo between two bearings (deg): glass, a black surface",
+                             (NAME,), (Param("from_deg", -20.0, -135.0, 135.0),
+                                       Param("to_deg", 20.0, -135.0, 135.0)), needs_duration=True),)
 
     def options(self, sec: Section) -> dict[str, Any]:
         return {"transport": sec.text("transport", "usb", choices=("usb", "ethernet")),
@@ -75,12 +91,13 @@ class Laser(Device):
     def build(self, b: Build, spec: DeviceSpec) -> None:
         device = Utm30lx(seed=b.seed + self.seed_offset)
         tr = b.truth
+        faults = b.actors[NAME, NAME] = SensorFaults(no_echo)
+        scan = faults.wrap(lambda: true_scan(tr))
         if spec.options["transport"] == "ethernet":
             tcp = TcpPort("127.0.0.1", int(spec.options["tcp_port"]))
-            b.add(LaserLink(NAME, device, tcp, lambda: true_scan(tr), b.recorder,
-                            "socket://{}:{}".format(*tcp.address)))
+            b.add(LaserLink(NAME, device, tcp, scan, b.recorder, "socket://{}:{}".format(*tcp.address)))
         else:
-            b.serial(NAME, device, lambda: true_scan(tr), LaserLink)
+            b.serial(NAME, device, scan, LaserLink)
 
     def warm_up(self, world: Any) -> None:
         world.laser()

@@ -10,6 +10,8 @@ from core.drivers.stargazer import LandmarkMap
 from core.protocols import stargazer as sg
 from firmware_emulators.stargazer import StarGazer, StarGazerTruth
 from hil.devices.base import Build, Device, DeviceSpec
+from hil.faults.fault import Fault
+from hil.faults.kind import FaultKind, Param
 from hil.stream_hosts import SocketHost, write_to_pty
 from pybullet_world import truth
 
@@ -21,10 +23,35 @@ def pose_truth(t: truth.PoseTruth) -> StarGazerTruth:
     return StarGazerTruth(t.x, t.y, t.yaw, float(t.stargazer[2]))
 
 
+class CameraFaults:
+    """The StarGazer's own faults, acted on its emulator: a blinded camera, a landmark misread."""
+
+    def __init__(self, device: StarGazer) -> None:
+        self.device = device
+
+    def start(self, f: Fault) -> None:
+        if f.kind == "stargazer.deadzone":
+            self.device.blinded = True
+        else:
+            self.device.misread_id = int(f.params["id"])
+
+    def end(self, f: Fault) -> None:
+        if f.kind == "stargazer.deadzone":
+            self.device.blinded = False
+        else:
+            self.device.misread_id = None
+
+
 class Stargazer(Device):
     name = NAME
     seed_offset = 3
     core_model = "hld1"
+    fault_kinds = (
+        FaultKind("stargazer.deadzone", "no landmark in view (a covered lens, glare): DeadZone", (NAME,),
+                  needs_duration=True),
+        FaultKind("stargazer.misread", "every landmark read as another one's id", (NAME,),
+                  (Param("id", 1, 0, 0xFFFF, help="the id it reads"),), needs_duration=True),
+    )
 
     def options(self, sec: Section) -> dict[str, Any]:
         # Decision: 0 by default. A missed CalcStop is answered by the driver's own wall-clock retry, and
@@ -39,6 +66,7 @@ class Stargazer(Device):
                            seed=b.seed + self.seed_offset,
                            missed_calc_stops=spec.options["missed_calc_stops"])
         w, tr = b.world, b.truth
+        b.actors[NAME, NAME] = CameraFaults(device)
         b.serial(NAME, device, lambda: pose_truth(tr.get("pose", w.pose)))
 
     def core_section(self, spec: DeviceSpec, where: Any, lockstep: bool) -> tuple[str, dict[str, Any]]:

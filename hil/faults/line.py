@@ -1,4 +1,5 @@
-"""The faults on one serial line, as its link applies them: what the host receives while they last."""
+"""The faults on one link's line, as the link applies them: what the host receives while they last.
+A serial line's (serial.*), and the Kinect's USB link's (kinect.drop, kinect.unplug: whole frames)."""
 
 from __future__ import annotations
 
@@ -7,10 +8,15 @@ import numpy as np
 from hil.faults import serial_line
 from hil.faults.fault import Fault
 
+# what a fault does to one emission, with probability p: the name after the kind's family
+RANDOM = {"noise": serial_line.noise, "loss": serial_line.loss, "drop": serial_line.drop,
+          "corrupt": serial_line.corrupt}
+
 
 class LineFaults:
-    """Acts the serial.* faults on one device's line. Only the device-to-host direction is disturbed,
-    except by an unplugged cable, which also swallows what the host sends (the device never sees it)."""
+    """Acts the faults on one device's line, by what they do (the kind's name after its family). Only the
+    device-to-host direction is disturbed, except by an unplugged cable, which also swallows what the
+    host sends (the device never sees it)."""
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
@@ -24,23 +30,18 @@ class LineFaults:
 
     @property
     def unplugged(self) -> bool:
-        return any(f.kind == "serial.unplug" for f in self.active)
+        return any(f.kind.endswith(".unplug") for f in self.active)
 
     def to_host(self, data: bytes) -> bytes:
         """One emission (a frame) as the host receives it."""
         for f in self.active:
-            if f.kind == "serial.unplug":
+            what = f.kind.partition(".")[2]
+            if what == "unplug":
                 return b""
-            if f.kind == "serial.noise":
-                data = serial_line.noise(data, float(f.params["p"]), self.rng)
-            elif f.kind == "serial.loss":
-                data = serial_line.loss(data, float(f.params["p"]), self.rng)
-            elif f.kind == "serial.baud":
+            if what == "baud":
                 data = serial_line.baud(data, float(f.params["ratio"]))
-            elif f.kind == "serial.drop":
-                data = serial_line.drop(data, float(f.params["p"]), self.rng)
-            elif f.kind == "serial.corrupt":
-                data = serial_line.corrupt(data, float(f.params["p"]), self.rng)
+            else:
+                data = RANDOM[what](data, float(f.params["p"]), self.rng)
         return data
 
     def to_device(self, data: bytes) -> bytes:
