@@ -105,6 +105,7 @@ class Robot:
                              physicsClientId=client)
         linkage.set_friction(client, self.lead)
         self._torque = (0.0, 0.0)
+        self._brake = (0.0, 0.0)
         self._speed = (0.0, 0.0)
         self._load = (0.0, 0.0)
 
@@ -113,10 +114,21 @@ class Robot:
         """Torque at each wheel axle (N m), held until changed; positive drives the robot forward."""
         self._torque = (float(left), float(right))
 
+    def set_wheel_brakes(self, left: float, right: float) -> None:
+        """The holding torque (N m at the axle) each wheel's brake can hold, 0 when released; held until
+        changed. A braked wheel is held still up to that torque (static friction), its drive's torque not
+        applied (the drives engage their brakes only with the power stage off)."""
+        self._brake = (float(left), float(right))
+
     def apply(self) -> None:
         """Before each physics step: pybullet clears external torques every step."""
-        for w, tau in zip(self.wheels, self._torque, strict=True):
-            p.setJointMotorControl2(self.body, w, p.TORQUE_CONTROL, force=tau, physicsClientId=self.client)
+        c = self.client
+        for w, tau, brake in zip(self.wheels, self._torque, self._brake, strict=True):
+            if brake > 0.0:
+                p.setJointMotorControl2(self.body, w, p.VELOCITY_CONTROL, targetVelocity=0.0, force=brake,
+                                        physicsClientId=c)
+            else:
+                p.setJointMotorControl2(self.body, w, p.TORQUE_CONTROL, force=tau, physicsClientId=c)
 
     def after_step(self, dt: float) -> None:
         speeds = tuple(s[1] for s in p.getJointStates(self.body, self.wheels, physicsClientId=self.client))

@@ -43,6 +43,7 @@ class WheelTruth:
     speed: float
     torque: float
     angle: float
+    brake: float = 0.0  # N m at the wheel the holding brake can hold (0: released)
 
 
 class Cia402Drive:
@@ -99,7 +100,16 @@ class Cia402Drive:
 
     def truth(self) -> WheelTruth:
         return WheelTruth(self.motor.wheel_speed, self.motor.wheel_torque,
-                          self.motor.angle / self.params.gear_ratio)
+                          self.motor.angle / self.params.gear_ratio,
+                          self.params.brake_torque * self.params.gear_ratio if self.brake_engaged else 0.0)
+
+    @property
+    def brake_engaged(self) -> bool:
+        """Decision (the maker's, as on servo amplifiers with a brake output): the motor's holding brake
+        holds whenever the power stage does not, i.e. outside Operation Enabled and the two stopping
+        states, which brake with the motor first."""
+        return self.power.state not in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE,
+                                        State.FAULT_REACTION_ACTIVE)
 
     def next_event(self) -> float:
         return self._tick_t + TICK  # the velocity loop never rests

@@ -28,6 +28,7 @@ class MotorParams:
     inertia: float = 2.7e-4  # kg m^2 at the motor: rotor 0.67e-4 plus the wheel's 0.02 / 10^2
     viscous: float = 2e-4  # N m s/rad at the motor
     bandwidth_hz: float = 40.0  # velocity loop
+    brake_torque: float = 1.3  # N m at the motor: the holding brake's static friction (HF-KP43B class)
 
     @functools.cached_property  # read several times per velocity-loop tick
     def counts_per_rad(self) -> float:

@@ -104,6 +104,7 @@ class DriveBus:
             dn.step(t, speed, load)
         self.hub.run_bus()
         self.world.robot.set_wheel_torques(*wheel_torques(*(dn.wheel_torque() for dn in self.drives)))
+        self.world.robot.set_wheel_brakes(*(dn.drive.truth().brake for dn in self.drives))
 
 
 class ReplayNode:
