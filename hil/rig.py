@@ -260,7 +260,9 @@ class Rig:
                 self.stagger = False
             self.recorder.json("/rig/startup", r.t, self.startup.record())
             self.origin = r.first_cycle
-            self.gate.cycling(r.first_cycle, self.links)
+            side = self._side
+            self.gate.cycling(r.first_cycle, self.links,
+                              lambda written: side.wait_idle(self.spec.core_timeout, written))
         length = self.spec.duration if duration is None else duration
         end = self.origin + length if self.gate is None else self.gate.end(self.origin + length)
         # real time with a core: its start-up runs on the wall clock; the scenario begins at its `cycling`
@@ -271,6 +273,7 @@ class Rig:
         report = RunReport(end, {})
         clock.start()
         last_poll = -math.inf
+        written = 0  # emissions of the last event (the core gate's idle check waits for them to land)
         while True:
             if starting:
                 assert self.core is not None and self.telemetry is not None
@@ -281,7 +284,7 @@ class Rig:
                 elif not self.core.running() or time.monotonic() > deadline:
                     raise StartUpError(f"the core did not start cycling (exit status "
                                        f"{self.core.proc.poll()}):\n{self.core.tail()}")
-            t_cycle = math.inf if self.gate is None else self.gate.boundary()
+            t_cycle = math.inf if self.gate is None or self.gate.waiting else self.gate.boundary()
             t = min(self.next_event_time(), t_cycle)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
@@ -291,9 +294,13 @@ class Rig:
                 report.max_lateness, report.max_lateness_at = late, t - self.origin
             self.watch.check()  # before any wait on a peer: a dead one ends the run here
             if self.gate is not None and t == t_cycle:
-                self.gate.answer()
+                # unanswered: the core waits for its inputs; time runs an event before it is asked again
+                self.gate.answer(clock.now(), written > 0)
+                written = 0
                 continue
-            self.event(t)
+            written = self.event(t)
+            if self.gate is not None:
+                self.gate.waiting = False
             # the core's datagrams wait in a queue of net.unix.max_dgram_qlen (10): a look each
             # millisecond of wall time keeps up with any rate it sends at, and costs no syscall per event
             if self.telemetry is not None and (now := time.monotonic()) - last_poll >= TELEMETRY_POLL:

@@ -48,15 +48,16 @@ class CycleWait:
             self.ends.clear()
             self._seen.clear()
 
-    def wait(self, cycles: int, timeout: float) -> bool:
+    def wait(self, cycles: int, timeout: float, *, count: bool = True) -> bool:
         """Block until `cycles` cycles are answered, at most `timeout` s of wall time (the wait is the
-        wall clock's only use here). False, and the cycle counted in `timeouts`, if it was not."""
+        wall clock's only use here). False, and (`count`) the cycle counted in `timeouts`, if it was not."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while self.answered < cycles:
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    self.timeouts.append(cycles)
+                    if count:
+                        self.timeouts.append(cycles)
                     return False
                 self._cond.wait(left)
         return True

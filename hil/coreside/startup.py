@@ -68,14 +68,15 @@ class CoreSide:
         """Bytes the rig wrote to the core's ports that it has not read yet."""
         return sum(link.port.unread() for link in self.links)
 
-    def wait_idle(self, timeout: float) -> bool:
-        """After a write (the rig's `stagger`), see its bytes arrive (unread, or the core woken; at most
-        LANDING_MAX s), then wait until the core has taken everything written to it and all its threads
-        have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed first."""
+    def wait_idle(self, timeout: float, written: bool = True) -> bool:
+        """After a write (`written`: the rig's `stagger`), see its bytes arrive (unread, or the core woken;
+        at most LANDING_MAX s), then wait until the core has taken everything written to it and all its
+        threads have slept, none woken, for CONFIRM s; False (and nothing else) if `timeout` s passed
+        first."""
         pid, hub = self.core.proc.pid, self.hub
         deadline = time.monotonic() + timeout
         last, since = snapshot(pid), time.monotonic()
-        until = since + LANDING_MAX
+        until = since + (LANDING_MAX if written else 0.0)
         while time.monotonic() < until:  # just written: first see it arrive, as StartUp does
             snap = snapshot(pid)
             if not snap.asleep or snap.sleeps != last.sleeps or self.unread() > 0:
