@@ -80,7 +80,8 @@ def _replay(rec: reader.Recording, spec: RigSpec, mcap: Path, interrupts: Interr
     # the recorded run ended at the boundary of the last cycle its rig waited for (hil.rig): the replay
     # waits for as many (the telemetry also has the cycles the core ran ahead, which nobody waited for)
     assert rec.core_wait is not None and rec.cycling is not None
-    duration = (rec.core_wait["cycles"] - 1) * rec.cycling["period"] + spec.cycle_lag
+    boundaries = rec.core_wait["cycles"] + rec.core_wait.get("skipped_cycles", 0)  # and those it skipped
+    duration = (boundaries - 1) * rec.cycling["period"] + spec.cycle_lag
     with run_folder("replay") as work, replay_rig(spec, rec, Path(work), mcap) as rig:
         interrupts.arm(rig)
         core_toml = write_core_config(rig, mcap.with_suffix(".core.toml"))

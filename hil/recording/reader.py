@@ -76,7 +76,8 @@ class Recording:
         cycling = self.cycling
         if self.core_wait is None or cycling is None:
             return float("inf")
-        last = cycling["first"] + (self.core_wait["cycles"] - 1) * cycling["period"]
+        cycles = self.core_wait["cycles"] + self.core_wait.get("skipped_cycles", 0)  # waited for, skipped
+        last = cycling["first"] + (cycles - 1) * cycling["period"]
         return float(last + lag + 0.002)  # its frames' wire times
 
     def emulated(self) -> set[str] | None:
