@@ -23,6 +23,7 @@ from pybullet_world.rotations import clamp, norm
 class UserCommand:
     hand_forward: float = 0.0  # m, + pushes towards the robot (speed up), - pulls back (slow down)
     hand_left: float = 0.0  # m, + left turn, - right turn
+    hand_up: float = 0.0  # m, + raises the hand above the neutral grip, - lowers it (below the torso: gated)
     waist_bend: float = 0.0  # rad forward
     grip: bool = True
 

@@ -199,6 +199,7 @@ class Person:
         now, h, b = self.command, self.hand_speed * dt, self.bend_rate * dt
         return UserCommand(now.hand_forward + clamp(want.hand_forward - now.hand_forward, -h, h),
                            now.hand_left + clamp(want.hand_left - now.hand_left, -h, h),
+                           now.hand_up + clamp(want.hand_up - now.hand_up, -h, h),
                            now.waist_bend + clamp(want.waist_bend - now.waist_bend, -b, b),
                            want.grip)
 
@@ -226,7 +227,7 @@ class Person:
         # the hand, so the shoulder-hand line turns against the chest's normal (theta_V, sec. 3.2).
         upright = (np.array([*self.position, pelvis[2]]) + heading @ np.array([0.0, 0.0, dim.waist])
                    + heading @ np.array([0.0, -dim.shoulder_half_width, dim.torso]))
-        reach = np.array([dim.grip_forward + c.hand_forward, c.hand_left, -dim.grip_down])
+        reach = np.array([dim.grip_forward + c.hand_forward, c.hand_left, c.hand_up - dim.grip_down])
         target = upright + heading @ reach
         elbow_hint = heading @ np.array([-0.3, -0.5, -1.0])  # elbow down, out and back
         elbow, hand = arm_ik(shoulder["right"], target, dim.upper_arm, dim.lower_arm, elbow_hint)

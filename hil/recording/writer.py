@@ -226,9 +226,9 @@ def recover(damaged: str | Path, output: str | Path) -> int:
     """Copy every whole record of a recording cut short (a run killed outright, before its summary was
     written) into a finished file that any MCAP reader opens, its metadata (the run's: scenario, seed,
     which devices were emulated) included; returns the number of messages saved."""
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
+
+    from hil.recording.whole_records import whole_records
 
     saved = 0
     with Path(damaged).open("rb") as src, Path(output).open("wb") as dst:
@@ -236,21 +236,18 @@ def recover(damaged: str | Path, output: str | Path) -> int:
         writer.start(profile=PROFILE, library="lead-hil recover")
         schemas: dict[int, int] = {}
         channels: dict[int, int] = {}
-        try:
-            for record in StreamReader(src, emit_chunks=False).records:
-                if isinstance(record, Schema) and record.id not in schemas:
-                    schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
-                elif isinstance(record, Channel) and record.id not in channels:
-                    channels[record.id] = writer.register_channel(
-                        record.topic, record.message_encoding, schemas.get(record.schema_id, 0),
-                        dict(record.metadata))
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    writer.add_message(channels[record.channel_id], record.log_time, record.data,
-                                       record.publish_time, record.sequence)
-                    saved += 1
-                elif isinstance(record, Metadata):
-                    writer.add_metadata(record.name, dict(record.metadata))
-        except (McapError, EOFError, ValueError):
-            pass  # the cut: everything before it is saved
+        for record in whole_records(src):  # up to the cut: everything before it is saved
+            if isinstance(record, Schema) and record.id not in schemas:
+                schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+            elif isinstance(record, Channel) and record.id not in channels:
+                channels[record.id] = writer.register_channel(
+                    record.topic, record.message_encoding, schemas.get(record.schema_id, 0),
+                    dict(record.metadata))
+            elif isinstance(record, Message) and record.channel_id in channels:
+                writer.add_message(channels[record.channel_id], record.log_time, record.data,
+                                   record.publish_time, record.sequence)
+                saved += 1
+            elif isinstance(record, Metadata):
+                writer.add_metadata(record.name, dict(record.metadata))
         writer.finish()  # type: ignore[no-untyped-call]
     return saved

@@ -26,10 +26,10 @@ from core.kinematics import Chain, Pose, fk, fk_batch
 from core.outputs import OutputRules, Skeleton
 from core.rotations import Mat3, euler_zyx_matrix
 from hil.scenarios import sensors
+from hil.scenarios.paper_test1_files import TICK_HZ
 
 FloatArray = NDArray[np.float64]
 
-TICK_HZ = 50.0
 TICKS = 400
 DURATION = TICKS / TICK_HZ
 START_TICK = 10  # the start button
@@ -45,7 +45,7 @@ BEND_DEG, HIP_BACK, HIP_DROP = 40.0, 0.10, 0.15
 LINKAGE_REST_DEG = (21.5, 19.3, 62.1, 50.3, 61.4, 46.6, 39.2, -63.0)
 
 
-def _smooth(t_ticks: float, knots: tuple[tuple[float, float], ...]) -> float:
+def smooth(t_ticks: float, knots: tuple[tuple[float, float], ...]) -> float:
     """Piecewise quintic smoothstep through (tick, value) knots; constant outside."""
     if t_ticks <= knots[0][0]:
         return knots[0][1]
@@ -93,7 +93,7 @@ class PaperTest1:
     def skeleton(self, t: float) -> Skeleton:
         """Shoulders and torso: bending down, the trunk pitches forward about the hip while the hip sinks
         and moves back (knees bend too), so the held hand ends up above the shoulders' line of sight."""
-        b = _smooth(t * TICK_HZ, self.bend)
+        b = smooth(t * TICK_HZ, self.bend)
         cb, sb = math.cos(math.radians(b)), math.sin(math.radians(b))
         hip_x, hip_z = USER_X - HIP_BACK * b / BEND_DEG, HIP_Z - HIP_DROP * b / BEND_DEG
 
@@ -105,9 +105,9 @@ class PaperTest1:
 
     def hand_position(self, t: float) -> tuple[float, float, float]:
         k = t * TICK_HZ
-        d = _smooth(k, self.distance)
-        az = math.radians(_smooth(k, self.azimuth))
-        el = math.radians(_smooth(k, self.elevation))
+        d = smooth(k, self.distance)
+        az = math.radians(smooth(k, self.azimuth))
+        el = math.radians(smooth(k, self.elevation))
         shake = 0.008 * math.sin(2 * math.pi * 1.3 * t), 0.006 * math.sin(2 * math.pi * 0.9 * t + 1.0)
         return (
             USER_X + d * math.cos(el) * math.cos(az) + shake[0],
@@ -119,8 +119,8 @@ class PaperTest1:
         """The grip turns against the hand's azimuth, tilts with its elevation and rocks as it shakes
         (chosen so that the IK stays away from the linkage's singular postures)."""
         k = t * TICK_HZ
-        yaw = -math.radians(_smooth(k, self.azimuth))
-        pitch = -0.5 * math.radians(_smooth(k, self.elevation) + 10.0)
+        yaw = -math.radians(smooth(k, self.azimuth))
+        pitch = -0.5 * math.radians(smooth(k, self.elevation) + 10.0)
         roll = 0.05 * math.sin(2 * math.pi * 0.7 * t)
         m = np.array(euler_zyx_matrix(roll, pitch, yaw)).reshape(3, 3) @ np.array(base).reshape(3, 3)
         return tuple(m.ravel().tolist())
@@ -129,34 +129,10 @@ class PaperTest1:
         return Truth(Pose(self.hand_position(t), self.hand_rotation(t, base)), self.skeleton(t))
 
 
-COLUMNS = (
-    "t",
-    "hand_x",
-    "hand_y",
-    "hand_z",
-    "shoulder_l_x",
-    "shoulder_l_y",
-    "shoulder_l_z",
-    "shoulder_r_x",
-    "shoulder_r_y",
-    "shoulder_r_z",
-    "torso_x",
-    "torso_y",
-    "torso_z",
-    "D_SH",
-    "theta_E",
-    "theta_H",
-    "theta_V",
-    "O_S",
-    "O_T",
-    "O_D",
-    "reason",
-)
-
-
 @dataclass
 class Replay:
-    """One row per output tick (COLUMNS), plus the truth and the linkage-only hand for comparison."""
+    """One row per output tick (hil.scenarios.paper_test1_files.COLUMNS), plus the truth and the
+    linkage-only hand for comparison."""
 
     rows: list[tuple[float | str, ...]]
     true_hand: FloatArray

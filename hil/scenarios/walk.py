@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from hil.rig import Scenario
 from hil.rigfile import RigSpec
+from hil.scenarios import evaluations
 from pybullet_world.policy import GoalSeekingPolicy, ScriptedPolicy, UserPolicy
 
 SPEED = 0.5  # m/s
@@ -29,4 +30,5 @@ def policy(spec: RigSpec) -> UserPolicy:
     return GoalSeekingPolicy(WAYPOINTS, pace=spec.pace)
 
 
-SCENARIO = Scenario("walk", policy, drive_command, start_press=0.5)  # the lead starts 0.5 s in
+SCENARIO = Scenario("walk", policy, drive_command, start_press=0.5,  # the lead starts 0.5 s in
+                    evaluate=evaluations.walk)

@@ -1,0 +1,50 @@
+"""paper-test-1 on the rig end to end: `lead-hil run paper-test-1` in lockstep with the core attached
+(its mode "stand"), then the scenario's verdict from the recording, and the test's CSV and figure beside it.
+`lead-hil list` names it."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from conftest import lead_hil, project_env
+from hil.devices import DEVICES
+from hil.scenarios import SCENARIOS
+from hil.scenarios.paper_test1_files import COLUMNS
+from hil.scenarios.summary import summary
+
+
+@pytest.mark.slow
+def test_paper_test_1_on_the_rig_passes_its_verdict_and_writes_its_csv_and_figure(tmp_path: Path) -> None:
+    scenario = SCENARIOS["paper-test-1"]
+    res = subprocess.run(lead_hil("run", "paper-test-1", "--duration", f"{scenario.duration:g}",
+                                  "--out", str(tmp_path)),
+                         env=project_env(), capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stdout + res.stderr
+    mcap = tmp_path / "paper-test-1-seed0.mcap"
+    assert scenario.evaluate is not None
+    evaluation = scenario.evaluate(mcap)
+    metrics = {m.name: m for m in evaluation.metrics}
+    assert evaluation.passed, summary(evaluation)
+    assert metrics["robot_moved"].passed is True  # the core stood ("stand"), as its run's metadata says
+    assert metrics["bend_gated"].value == 100.0 and metrics["gated_outputs_not_zero"].value == 0
+    assert mcap.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with mcap.with_suffix(".csv").open() as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == COLUMNS and len(rows) - 1 == 400  # one row per cycle: 8 s at 50 Hz
+    reasons = {r[-1] for r in rows[1:]}
+    assert {"", "not_started", "hand_below_torso", "bent_waist"} <= reasons
+
+
+def test_list_names_every_scenario_and_device() -> None:
+    res = subprocess.run(lead_hil("list"), env=project_env(), capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    for name, s in SCENARIOS.items():
+        line = next(x for x in lines if x.split()[:1] == [name])
+        assert s.mode in line.split() and len(line.split()) > 3  # its mode and a description
+    for name in DEVICES:
+        assert any(x.split()[:2] == [name, "emulated"] for x in lines)
