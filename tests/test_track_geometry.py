@@ -9,6 +9,7 @@ import math
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
+from track_helpers import drive
 
 from hil.scenarios.track_geometry import (
     Episode,
@@ -53,21 +54,6 @@ def test_the_clearance_is_the_nearest_cylinders_and_overlap_is_negative(
 def test_the_wall_clearance_is_the_nearest_wall_less_the_radius(x: float, y: float, radius: float) -> None:
     got = float(wall_clearance(np.array([x]), np.array([y]), radius, ROOM)[0])
     assert math.isclose(got, min(x, 5.0 - x, y, 6.0 - y) - radius, abs_tol=1e-12)
-
-
-def drive(route: list[tuple[float, float]], speeds: list[float], dt: float = 0.02
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
-    """A robot going straight from each point of `route` to the next at its leg's speed: samples, and
-    the time at which it is at each point."""
-    t, x, y, at = [0.0], [route[0][0]], [route[0][1]], [0.0]
-    for (ax, ay), (bx, by), v in zip(route, route[1:], speeds, strict=False):
-        n = max(1, math.ceil(math.hypot(bx - ax, by - ay) / (v * dt)))
-        for i in range(1, n + 1):
-            t.append(t[-1] + dt)
-            x.append(ax + (bx - ax) * i / n)
-            y.append(ay + (by - ay) * i / n)
-        at.append(t[-1])
-    return np.array(t), np.array(x), np.array(y), at
 
 
 TRACK = [(1.0, 1.5), (1.0, 4.5), (4.0, 4.5), (4.0, 1.5)]
