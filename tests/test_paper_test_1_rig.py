@@ -31,6 +31,8 @@ def test_paper_test_1_on_the_rig_passes_its_verdict_and_writes_its_csv_and_figur
     assert evaluation.passed, summary(evaluation)
     assert metrics["robot_moved"].passed is True  # the core stood ("stand"), as its run's metadata says
     assert metrics["bend_gated"].value == 100.0 and metrics["gated_outputs_not_zero"].value == 0
+    push, pull, right = (metrics[n].value or 0.0 for n in ("push_o_s", "pull_o_s", "right_o_t"))
+    assert push > 0 > pull and right > 0  # Figure 5's motions reach the outputs (left: see docs/scenarios.md)
     assert mcap.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with mcap.with_suffix(".csv").open() as fh:
         rows = list(csv.reader(fh))

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -64,8 +65,25 @@ def _still(s: Series) -> Metric:
     return judged("robot_moved", moved, "m", f"<= {STILL:g} m", lambda m: m <= STILL)
 
 
-def paper_test_1_metrics(s: Series, bend: tuple[int, int]) -> list[Metric]:
-    """`bend`: the ticks in which the scenario has theta_V past its limit (hil.scenarios.paper_test_1)."""
+@dataclass(frozen=True)
+class Test1Timeline:
+    """Where paper-test-1's script (hil.scenarios.paper_test_1) does what, in ticks (the core's cycles k)."""
+
+    bend: tuple[int, int]  # theta_V past its limit
+    upright: tuple[int, int]  # the user upright, steering
+    # Figure 5's motions: (name, first tick, last tick, output "o_s" | "o_t", the sign it should have)
+    motions: tuple[tuple[str, int, int, str, int], ...] = ()
+
+
+def _motion(s: Series, name: str, first: int, last: int, output: str, sign: int) -> Metric:
+    """The mean of an output over a motion's ticks: reported with the sign Figure 5 gives it."""
+    values = [c["outputs"][output] for c in _ticks(s, first, last)]
+    unit = "m" if output == "o_s" else "rad"
+    return Metric(f"{name}_{output}", sum(values) / len(values) if values else None, unit,
+                  note=f"ticks {first}-{last}, mean; Figure 5: {'> 0' if sign > 0 else '< 0'}")
+
+
+def paper_test_1_metrics(s: Series, timeline: Test1Timeline) -> list[Metric]:
     n = len(s.cycles)
     if not n:
         return [metrics.absent("cycles", "", "/core/cycle", "> 0")]
@@ -73,10 +91,10 @@ def paper_test_1_metrics(s: Series, bend: tuple[int, int]) -> list[Metric]:
     leaks = [c["k"] for c in gated if _outputs(c)[:2] != (0.0, 0.0)]
     tracked = [c for c in s.cycles if c["skeleton"] is not None and c["skeleton"]["used"]]
     no_o_d = [c["k"] for c in tracked if c["outputs"]["o_d"] is None]
-    b0, b1 = bend
+    b0, b1 = timeline.bend
+    u0, u1 = timeline.upright
     inner = _ticks(s, b0 + 10, b1 - 10)
     bent = sum(_outputs(c)[2] == "bent_waist" for c in inner)
-    upright = _ticks(s, 50, 150)
     out = [
         judged("gated_outputs_not_zero", len(leaks), "", "= 0", lambda v: v == 0,
                f"of {len(gated)} gated cycles" + (f"; first at tick {leaks[0]}" if leaks else "")),
@@ -86,12 +104,13 @@ def paper_test_1_metrics(s: Series, bend: tuple[int, int]) -> list[Metric]:
                lambda v: v == 100.0, f"ticks {b0 + 10}-{b1 - 10}: reason bent_waist"),
         judged("theta_v_bent_max", _theta_v_deg(_ticks(s, b0, b1)), "deg", "> 45 deg", lambda v: v > 45.0,
                f"ticks {b0}-{b1}"),
-        judged("theta_v_upright_max", _theta_v_deg(upright), "deg", "< 45 deg", lambda v: v < 45.0,
-               "ticks 50-150, the user upright"),
+        judged("theta_v_upright_max", _theta_v_deg(_ticks(s, u0, u1)), "deg", "< 45 deg",
+               lambda v: v < 45.0, f"ticks {u0}-{u1}, the user upright"),
         judged("hand_below_torso_share", 100.0 * sum(_outputs(c)[2] == "hand_below_torso"
                                                      for c in s.cycles) / n, "%", "> 0 %", lambda v: v > 0.0,
                "the hand below the torso's height gates the outputs"),
         _still(s),
+        *(_motion(s, *m) for m in timeline.motions),
     ]
     return out + metrics.gating(s) + metrics.distance(s)
 
@@ -106,9 +125,9 @@ def write_paper_test_1_files(s: Series) -> tuple[Path, Path]:
     return csv, png
 
 
-def paper_test_1(mcap: Path, bend: tuple[int, int]) -> Evaluation:
+def paper_test_1(mcap: Path, timeline: Test1Timeline) -> Evaluation:
     s = read(mcap)
-    ms = paper_test_1_metrics(s, bend)
+    ms = paper_test_1_metrics(s, timeline)
     if s.cycles:
         csv, png = write_paper_test_1_files(s)
         ms.append(Metric("files", None, "", note=f"{csv.name}, {png.name} beside the recording"))

@@ -67,9 +67,14 @@ def drive_command(t: float) -> tuple[float, float]:
     return 0.0, 0.0  # the robot stands
 
 
+TIMELINE = evaluations.Test1Timeline(BEND, upright=(50, 150), motions=(
+    ("push", 60, 75, "o_s", 1), ("pull", 95, 107, "o_s", -1),
+    ("left", 125, 137, "o_t", -1), ("right", 312, 335, "o_t", 1)))  # O_T < 0 turns left (eq. 20)
+
+
 def evaluate(mcap: Path) -> Evaluation:
     """The verdict (hil.scenarios.evaluations), and the CSV and figure beside the recording."""
-    return evaluations.paper_test_1(mcap, BEND)
+    return evaluations.paper_test_1(mcap, TIMELINE)
 
 
 SCENARIO = Scenario("paper-test-1", policy, drive_command, start_press=START_TICK / TICK_HZ, mode="stand",
