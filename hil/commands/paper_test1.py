@@ -1,6 +1,9 @@
 """`lead-hil paper-test1 --out DIR`: section 4.2's first test replayed through the core (FK, EKF, outputs).
 
-Writes DIR/paper_test1.csv (one row per output tick) and DIR/paper_test1.png (like Figures 11-12).
+Writes DIR/paper_test1.csv (one row per output tick) and DIR/paper_test1.png (like Figures 11-12). The
+same test on the rig is `lead-hil run paper-test-1` (hil.scenarios.paper_test_1): its verdict writes
+these files, by the same writer (hil.scenarios.paper_test1_files), from the core's telemetry. This one
+stays for what the rig cannot give: the exact hand known, the EKF's error against it, and both EKF modes.
 """
 
 from __future__ import annotations
