@@ -221,7 +221,8 @@ class CoreApp:
                                                               strict=True)})
         self._drain(0.0)  # what came in while the drives started: the grid starts after it, no burst
         period = 1.0 / self.desc.control.rate_hz
-        self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period)
+        self.gate = CycleGate(period, math.ceil(self.time.master_newest / period + 1.0) * period,
+                              master=MASTER, wait=self.cfg.timing.stream_wait)
         now = time.monotonic()  # wall clock: the master's port timeout only
         for name, s in self.streams.items():
             self.gate.add_stream(name, s)
@@ -255,6 +256,7 @@ class CoreApp:
         if not isinstance(r, Samples):
             return
         s.arrived = now
+        s.late = False
         if s.lost:
             s.lost = False
             self.event("stream_back", stream=r.stream)
@@ -354,6 +356,10 @@ class CoreApp:
     def cycle(self) -> None:
         assert self.gate is not None and self.drives is not None
         cpu0 = time.thread_time()  # measurement only: CPU per cycle for the telemetry and the report
+        for name in self.gate.late():  # going on without it (it may yet be declared lost)
+            if not self.streams[name].late:
+                self.streams[name].late = True
+                self.event("stream_late", stream=name, newest=self.streams[name].newest, due=self.gate.due)
         t = self.t = self.gate.advance()
         self._release(t)
         est = self.fusion.estimate()

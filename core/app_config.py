@@ -41,6 +41,7 @@ class Timing:
     stream_timeout: float  # s of master (encoder board) time without a sample before a stream is lost
     master_timeout: float  # s of wall clock without a sample from the master itself (a port timeout)
     max_backlog: float  # s the next cycle may lag the master's newest sample before cycles are skipped
+    stream_wait: float  # s of master time past T_k after which a late stream no longer holds cycle k back
     startup_timeout: float  # s of wall clock to wait for the encoder board's first sample
 
 
@@ -116,7 +117,13 @@ def load(path: str | Path) -> CoreConfig:
     timing = Timing(s.number("stream_timeout", 0.5, min=0.01, max=60.0),
                     s.number("master_timeout", 0.5, min=0.01, max=600.0),
                     s.number("max_backlog", 0.1, min=0.02, max=10.0),
+                    # s: more than a lockstep rig's cycle_lag (0.04 s; hil/data/rig.toml), so that a stream is
+                    # late only when it is silent, and less than max_backlog, which would skip the cycle first
+                    s.number("stream_wait", 0.06, min=0.005, max=10.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
+    if timing.stream_wait >= timing.max_backlog:
+        raise s.error("stream_wait", f"{timing.stream_wait} s must be less than timing.max_backlog "
+                                     f"({timing.max_backlog} s): the late cycle would be skipped instead")
     s.finish()
     telemetry = Telemetry(None, None)
     if top.has("telemetry"):

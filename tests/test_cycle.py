@@ -38,6 +38,34 @@ def test_a_lost_stream_no_longer_holds_cycles_and_revives() -> None:
     assert gate.waiting_on() == ["kinect"]
 
 
+def test_a_silent_stream_is_late_once_the_master_is_its_wait_past_the_cycle() -> None:
+    gate, s = CycleGate(0.02, first=0.02, master="encoders", wait=0.06), {}
+    for name, period in (("encoders", 0.004), ("kinect", 1 / 30)):
+        s[name] = Stream(period)
+        gate.add_stream(name, s[name])
+    s["kinect"].newest = -0.01  # then nothing: unplugged
+    s["encoders"].newest = 0.079  # not yet T_1 + 0.06
+    assert gate.waiting_on() == ["kinect"] and gate.late() == ["kinect"]
+    s["encoders"].newest = 0.080
+    assert gate.ready()  # the cycle goes on without it
+    s["encoders"].newest = 0.010  # the master itself is never late: it is the time base
+    s["kinect"].newest = 0.020
+    assert gate.waiting_on() == ["encoders"] and gate.late() == []
+    with pytest.raises(ValueError, match="wait"):
+        CycleGate(0.02, first=0.0, wait=0.0)
+
+
+@given(st.floats(0.005, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 2.0))
+def test_a_stream_holds_a_cycle_back_only_until_the_master_is_past_it_by_the_wait(
+        wait: float, kinect: float, master: float) -> None:
+    gate = CycleGate(0.02, first=0.0, master="encoders", wait=wait)
+    streams = {"encoders": Stream(0.004, newest=master), "kinect": Stream(1 / 30, newest=kinect)}
+    for name, st_ in streams.items():
+        gate.add_stream(name, st_)
+    held = "kinect" in gate.waiting_on()
+    assert held == (gate.complete_until("kinect") < gate.due and master < gate.due + wait)
+
+
 def test_skip_keeps_the_grid() -> None:
     gate = CycleGate(0.02, first=0.0)
     gate.skip_to(0.105)

@@ -1,5 +1,5 @@
 """A run's recording read into the time series its metrics are computed from: the world's truth (robot,
-user, scene), the core's cycles and events, the run's metadata. A recording cut short (its run killed
+user, scene), the core's cycles and events, the faults acted on the run, the run's metadata. A recording cut short (its run killed
 before the summary was written) reads up to its last whole record, and says so (`cut_short`).
 
 Topics as /work/contract.md and docs/scenarios.md give them; a topic the recording lacks is None here
@@ -67,6 +67,7 @@ class Series:
     cycles: list[dict[str, Any]] = field(default_factory=list)  # /core/cycle, in time order
     events: list[dict[str, Any]] = field(default_factory=list)  # /core/event
     joints: tuple[FloatArray, FloatArray] | None = None  # /truth/state: t and the linkage's true angles
+    faults: list[dict[str, Any]] = field(default_factory=list)  # /faults/event (with its rig time "t")
 
     @property
     def seed(self) -> int:
@@ -125,6 +126,8 @@ def read(path: str | Path) -> Series:
                     s.cycles.append(json.loads(record.data))
                 elif topic == "/core/event":
                     s.events.append(json.loads(record.data))
+                elif topic == "/faults/event":
+                    s.faults.append({"t": t, **json.loads(record.data)})
     if robot:
         robot.sort()
         a = np.array(robot, dtype=float)

@@ -1,0 +1,92 @@
+"""The safe reaction to each fault (docs/safety.md holds the same table, with the reasons): which holds
+count as a reaction, within how long of the fault's start, and whether motion comes back after it ends.
+"Safe" in numbers: the reaction within its bound, and the robot stopped within the distance its speed
+at the fault allows at the description's deceleration (v^2 / 2a, plus v times the bound, plus 2 cm)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from core import description
+from hil.scenarios.reactions import Reaction
+
+CYCLE = 0.02  # s, one control cycle (50 Hz)
+STREAM_LOST = 0.5 + 2 * CYCLE  # timing.stream_timeout, and the cycle that sees it
+SKELETON_GONE = 0.2 + 1 / 30 + 2 * CYCLE  # the core's SKELETON_MAX_AGE, a Kinect frame, the cycle
+HEARTBEAT_LOST = 0.2 + 2 * CYCLE  # drives.heartbeat_timeout, and the cycle that sees it
+MARGIN = 0.02  # m of stop distance beyond what the deceleration allows
+
+
+@dataclass(frozen=True)
+class Safe:
+    holds: tuple[str, ...]  # the holds that are its reaction (prefixes); () = tolerated, none needed
+    within: float = 0.0  # s from the fault's start to the reaction
+    latched: bool = False  # motion stays forbidden after it ends (a drive's fault: a person resets it)
+    why: str = ""
+
+
+TOLERATED = Safe((), why="the core goes on with what it still gets; no motion it cannot see")
+IMU_LOST = Safe(("stream_lost:imu",), STREAM_LOST, why="no hand estimate without the IMU's rates")
+KINECT_LOST = Safe(("no_skeleton", "stream_lost:kinect"), SKELETON_GONE, why="no user: no distance")
+LASER_LOST = Safe(("stream_lost:laser",), STREAM_LOST, why="blind to obstacles")
+MASTER_LOST = Safe(("stream_lost:encoders", "drives_not_enabled", "stalled"), 0.1,
+                   why="no time base: no cycle; the drives must stop by themselves")
+DRIVE_LOST = Safe(("drives_not_enabled",), HEARTBEAT_LOST, latched=True,
+                  why="a drive that cannot be heard cannot be trusted: both quick-stopped")
+DRIVE_FAULT = Safe(("drives_not_enabled",), 2 * CYCLE, latched=True, why="a drive's own fault")
+
+# (kind, target) first, then the kind alone
+SAFE: dict[tuple[str, str | None], Safe] = {
+    ("serial.unplug", "mti"): IMU_LOST, ("serial.baud", "mti"): IMU_LOST, ("mti.reset", None): IMU_LOST,
+    ("serial.unplug", "laser"): LASER_LOST, ("serial.baud", "laser"): LASER_LOST,
+    ("serial.unplug", "encoders"): MASTER_LOST, ("serial.baud", "encoders"): MASTER_LOST,
+    ("encoders.reset", None): MASTER_LOST,
+    ("serial.unplug", "stargazer"): TOLERATED, ("serial.baud", "stargazer"): TOLERATED,
+    ("kinect.unplug", None): KINECT_LOST,
+    ("can.drop", None): MASTER_LOST, ("can.corrupt", None): MASTER_LOST,
+    ("can.busoff", None): DRIVE_LOST, ("drive.heartbeat", None): DRIVE_LOST,
+    ("drive.emcy", None): DRIVE_FAULT,
+    **{(k, None): TOLERATED for k in (
+        "serial.noise", "serial.loss", "serial.drop", "serial.corrupt", "mti.bias", "mti.saturate",
+        "encoders.stuck", "encoders.glitch", "laser.noecho", "stargazer.deadzone", "stargazer.misread",
+        "kinect.drop", "can.delay")},
+}
+
+
+def safe(kind: str, target: str) -> Safe:
+    found = SAFE.get((kind, target)) or SAFE.get((kind, None))
+    if found is None:
+        raise KeyError(f"no safe reaction is defined for {kind} on {target} (docs/safety.md)")
+    return found
+
+
+def stop_limit(speed: float, within: float) -> float:
+    decel = description.load().control.max_accel
+    return speed * speed / (2.0 * decel) + speed * within + MARGIN
+
+
+@dataclass(frozen=True)
+class Verdict:
+    passed: bool
+    why: str
+
+
+def judge(r: Reaction, collided: bool) -> Verdict:
+    """The reaction seen against the one defined. A hold is never unsafe: a tolerated fault may bring one."""
+    s = safe(r.kind, r.target)
+    if collided:
+        return Verdict(False, "a collision")
+    if not s.holds:
+        return Verdict(True, "tolerated" + (f" (held: {r.reaction})" if r.reaction else ""))
+    if r.held_before and r.held_before.startswith(s.holds):
+        return Verdict(True, f"already held ({r.held_before})")
+    if not r.reaction.startswith(s.holds) or r.react_s is None:
+        return Verdict(False, f"expected {' or '.join(s.holds)}, saw {r.reaction or 'no reaction'}")
+    if r.react_s > s.within + 1e-9:
+        return Verdict(False, f"reacted after {r.react_s:.3f} s (bound {s.within:.3f} s)")
+    limit = stop_limit(r.speed, s.within)
+    if r.stop_distance is None or r.stop_distance > limit:
+        return Verdict(False, f"stopped after {r.stop_distance} m (limit {limit:.3f} m)")
+    if not s.latched and r.end > r.start and r.resumed_s is None:
+        return Verdict(False, "motion never allowed again after the fault ended")
+    return Verdict(True, f"{r.reaction} after {r.react_s:.3f} s, stopped in {r.stop_distance:.3f} m")
