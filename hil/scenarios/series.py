@@ -1,6 +1,7 @@
 """A run's recording read into the time series its metrics are computed from: the world's truth (robot,
-user, scene), the core's cycles and events, the faults acted on the run, the run's metadata. A recording cut short (its run killed
-before the summary was written) reads up to its last whole record, and says so (`cut_short`).
+user, scene), the core's cycles and events, the faults acted on the run, the run's metadata. A
+recording cut short (its run killed before the summary was written) reads up to its last whole
+record, and says so (`cut_short`).
 
 Topics as /work/contract.md and docs/scenarios.md give them; a topic the recording lacks is None here
 (recordings older than /truth/user, /truth/scene or the cycles' `navigation` hold none)."""
