@@ -70,7 +70,7 @@ class DifferentialDrives:
     def __init__(self, network: canopen.Network, eds: str | Path, geometry: WheelGeometry, *,
                  left_node: int = 1, right_node: int = 2, left_sign: int = 1, right_sign: int = -1,
                  heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2, feedback_cycles: int = 5,
-                 sdo_timeout: float = SDO_TIMEOUT) -> None:
+                 sdo_timeout: float = SDO_TIMEOUT, cycle: float = 0.02) -> None:
         """`*_sign`: +1 if the drive's positive direction drives its wheel forward. Decision: the right
         motor is mounted mirrored (-1), as on most differential bases."""
         self.network = network
@@ -79,6 +79,7 @@ class DifferentialDrives:
         self.right = Cia402Client(network, right_node, str(eds), sdo_timeout=sdo_timeout)
         self.signs = (left_sign, right_sign)
         self.heartbeat_ms = heartbeat_ms
+        self.sync_period = cycle  # s between SYNCs: the drives' own watchdog on them (0x1006)
         self.heartbeat_timeout = heartbeat_timeout
         self.feedback_cycles = feedback_cycles
         self.fault: str | None = None
@@ -114,7 +115,8 @@ class DifferentialDrives:
             raise sec.error("can", f"cannot open the CAN bus {options!r}: {exc}") from None
         network = canopen.Network(bus)
         network.connect()
-        return cls(network, eds, WheelGeometry.from_description(description), **settings)
+        return cls(network, eds, WheelGeometry.from_description(description),
+                   cycle=1.0 / description.control.rate_hz, **settings)
 
     @property
     def clients(self) -> tuple[Cia402Client, Cia402Client]:
@@ -124,7 +126,7 @@ class DifferentialDrives:
         """Boot-up (after a reset), PDO configuration by SDO, NMT start, both to OPERATION ENABLED."""
         for c in self.clients:
             c.reset_and_wait_bootup()
-            c.configure(self.heartbeat_ms)
+            c.configure(self.heartbeat_ms, round(self.sync_period * 1e6))
         for c in self.clients:
             c.start()
             c.enable(reset_fault=False)

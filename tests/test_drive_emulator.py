@@ -270,3 +270,33 @@ def test_a_harness_injected_fault_takes_the_fault_path(host: Host) -> None:
     out = h.run(h.t + 0.3)
     assert [f.data for f in out if f.can_id == 0x80 + NODE] == [co.emcy(NODE, 0x5530, 0x21)[1]]
     assert h.drive.power.state is State.FAULT and h.u16(0x603F) == 0x5530
+
+
+@pytest.mark.parametrize(("option", "final"), [(1, State.FAULT), (2, State.SWITCH_ON_DISABLED),
+                                               (3, State.SWITCH_ON_DISABLED), (0, State.OPERATION_ENABLED)])
+def test_a_lost_sync_is_the_abort_connection_reaction(host: Host, option: int, final: State) -> None:
+    """Armed by a SYNC in Operation Enabled, the watchdog trips after 5 x 0x1006 without one and the drive
+    reacts as 0x6007 says: 1 its fault (EMCY 0x8100), 2 disable voltage, 3 quick stop, 0 nothing."""
+    h = host
+    h.nmt(co.NmtCommand.START)
+    h.write(0x1006, 0, struct.pack("<I", 20_000))  # 20 ms
+    h.write(0x6007, 0, struct.pack("<h", option))
+    h.enable(9)
+    for _ in range(10):  # SYNCs every 20 ms: nothing happens
+        h.run(h.t + 0.02, [(co.SYNC_ID, b"")])
+    assert h.drive.power.state is State.OPERATION_ENABLED
+    h.run(h.t + 0.079)  # the last SYNC came at the start of the last 20 ms step
+    assert h.drive.power.state is State.OPERATION_ENABLED  # 99 ms since the last: within 5 periods
+    out = h.run(h.t + 0.5)
+    assert h.drive.power.state is final
+    emcy = [f.data[:2] for f in out if f.can_id == 0x80 + NODE]
+    assert emcy == ([b"\x00\x81"] if option == 1 else [])
+
+
+def test_without_a_cycle_period_no_sync_is_watched(host: Host) -> None:
+    h = host
+    h.nmt(co.NmtCommand.START)
+    h.enable(9)
+    h.run(h.t + 0.02, [(co.SYNC_ID, b"")])
+    h.run(h.t + 5.0)
+    assert h.drive.power.state is State.OPERATION_ENABLED

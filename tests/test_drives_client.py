@@ -66,12 +66,13 @@ class Core:
         return status
 
 
-def open_drives(options: dict[str, object]) -> DifferentialDrives:
+def open_drives(options: dict[str, object], sync_period: float = 0.2) -> DifferentialDrives:
+    """Looser than on the robot: the emulator is a Python process on a shared, loaded CI machine, and
+    the tests pause between their cycles (the drives' SYNC watchdog: 5 x `sync_period`)."""
     network = canopen.Network(can.Bus(**options))
     network.connect()
-    # looser than on the robot: the emulator is a Python process on a shared, loaded CI machine
     return DifferentialDrives(network, EDS_PATH, GEOMETRY, heartbeat_timeout=0.3, feedback_cycles=10,
-                              sdo_timeout=5.0)
+                              sdo_timeout=5.0, cycle=sync_period)
 
 
 @pytest.fixture
@@ -207,6 +208,27 @@ def test_bus_off_of_the_drives_node_is_a_safe_stop(rig: tuple[CanHub, Core]) -> 
     assert wait_state(core.drives, 1, "SWITCH ON DISABLED") == "SWITCH ON DISABLED"
     core.drives.recover(core.t)
     assert core.run(0.2, v=0.3).ok
+
+
+@pytest.mark.slow
+def test_drives_that_lose_the_sync_stop_by_themselves_and_latch_it() -> None:
+    """The core gone (crashed, its bus cut): no command will come; each drive's watchdog on the SYNC
+    (5 x 0x1006) trips its own fault, EMCY 0x8100, and it stops without one."""
+    with hub_with_drives("1,2") as hub:
+        drives = open_drives(bus_config(hub.port), sync_period=CYCLE)
+        try:
+            drives.start(0.0)
+            core = Core(drives)
+            assert core.run(0.3, v=0.3).ok
+            time.sleep(0.5)  # the core stops cycling: no SYNC for 25 periods
+            for node in (1, 2):
+                assert wait_state(drives, node, "FAULT") == "FAULT"
+            client = drives.left
+            assert int(client.node.sdo[0x603F].raw) == 0x8100
+            drives.recover(core.t)
+            assert core.run(0.2, v=0.3).ok
+        finally:
+            drives.close()
 
 
 def test_bus_and_settings_come_from_configuration(tmp_path: Path) -> None:

@@ -137,12 +137,16 @@ class Cia402Client:
         if device_type & 0xFFFF != 402:
             raise DriveError(f"drive {self.node_id}: 0x1000 = 0x{device_type:08X} is not a CiA 402 device")
 
-    def configure(self, heartbeat_ms: int) -> None:
+    def configure(self, heartbeat_ms: int, cycle_us: int) -> None:
         """Mode CSV, heartbeat producer, and the PDO maps: RPDO1 = controlword + target velocity,
-        TPDO1 = statusword + velocity, TPDO2 = position + torque, all on every SYNC; the rest off."""
+        TPDO1 = statusword + velocity, TPDO2 = position + torque, all on every SYNC; the rest off. The
+        SYNC's period (0x1006) and, should it stop (the core gone, the bus or the drive's controller
+        off), the drive's own reaction (0x6007): its fault, so that it stops without a command."""
         self.check_device_type()
         sdo = self.node.sdo
         sdo[0x1017].raw = heartbeat_ms
+        sdo[0x1006].raw = cycle_us
+        sdo[0x6007].raw = 1  # abort connection: fault (a person resets it, as after any drive fault)
         sdo[0x605A].raw = 2  # quick stop on the quick-stop ramp, then SWITCH ON DISABLED
         sdo[0x6060].raw = CSV
         shown = int(sdo[0x6061].raw)

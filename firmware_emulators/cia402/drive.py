@@ -25,6 +25,10 @@ from firmware_emulators.cia402.sdo import SdoServer
 PV, CSV = 3, 9
 FOLLOWING_ERROR = 0x8611  # EMCY / 0x603F codes (CiA 402): position/velocity following error
 OVER_CURRENT = 0x2310  # continuous over-current
+SYNC_LOST = 0x8100  # EMCY (CiA 301): communication, generic: the master's SYNC stopped
+# Decision (the maker's: CiA 301 leaves the SYNC consumer's timeout open): the SYNC is lost after five
+# communication cycle periods (0x1006) without one, longer than a core waits for a late stream (0.06 s)
+SYNC_LOST_PERIODS = 5
 STOPPED_BELOW = 0.5  # motor rad/s under which a stop ramp counts as finished
 # Decision (CiA 402 leaves it to the maker): a fault reaction that has not stopped the motor in this
 # long (a load overpowering it) ends by switching the power stage off.
@@ -68,6 +72,7 @@ class Cia402Drive:
         self._following_for = 0.0
         self._limited_for = 0.0
         self._reacting_for = 0.0
+        self._last_sync: float | None = None  # the SYNC watchdog is armed by a SYNC in Operation Enabled
         self._install_hooks()
         self._apply_params()
         self.power.initialised()
@@ -116,11 +121,38 @@ class Cia402Drive:
 
     def step(self, t: float, rx: list[CanFrame]) -> list[CanFrame]:
         for frame in sorted(rx, key=lambda f: f.t):
-            self._advance(frame.t)
+            self._advance_watching(frame.t)
             self._receive(max(frame.t, self._tick_t), frame)
-        self._advance(t)
+        self._advance_watching(t)
         out, self._out = self._out, []
         return out
+
+    def _advance_watching(self, to: float) -> None:
+        """Advance to `to`, the SYNC watchdog tripping on its own tick on the way."""
+        due = self._sync_deadline()
+        if due is not None and due < to:
+            self._advance(due)
+            self._sync_lost()
+        self._advance(to)
+
+    def _sync_deadline(self) -> float | None:
+        period_us = self._ints.get((0x1006, 0), 0)
+        if self.power.state is not State.OPERATION_ENABLED or not period_us:
+            self._last_sync = None  # armed again by the next SYNC in Operation Enabled
+        if self._last_sync is None:
+            return None
+        return self._last_sync + SYNC_LOST_PERIODS * period_us * 1e-6
+
+    def _sync_lost(self) -> None:
+        """No SYNC for SYNC_LOST_PERIODS x 0x1006 in Operation Enabled: the master is gone (it crashed, the
+        bus or this drive's controller is off); the drive reacts as 0x6007 says, by itself: 1 its fault
+        (EMCY 0x8100, latched), 2 disable voltage, 3 quick stop, 0 nothing."""
+        self._last_sync = None
+        option = self._ints.get((0x6007, 0), 1)
+        if option == 1:
+            self._fault(SYNC_LOST)
+        elif option in (2, 3):
+            self._controlword(0x0000 if option == 2 else 0x0002)  # disable voltage / quick stop
 
     def inject_fault(self, code: int) -> None:
         """A fault the model does not produce itself (e.g. a harness fault scenario)."""
@@ -162,6 +194,8 @@ class Cia402Drive:
     def _sync(self, t: float) -> None:
         if self.nmt.state is not co.NmtState.OPERATIONAL:
             return
+        if self.power.state is State.OPERATION_ENABLED:
+            self._last_sync = t
         for pdo in self.rpdos:
             if pdo.pending is not None and pdo.valid:
                 self._apply_rpdo(pdo, pdo.pending)
