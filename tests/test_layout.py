@@ -81,7 +81,9 @@ ROWS = {
     "hil.devices": LOWER | {"hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
     "hil.coreside": {"hil.canbus", "hil.recording", "hil.devices"},
     "hil.run": {"hil.recording", "hil.rig"},  # above the rig: how a run ends, told to its user
+    "hil.report": {"hil.recording", "hil.scenarios"},  # a recording drawn, its scenario's verdict
 }
+IMPORTED_ONLY_BY = {"hil.report": "hil.commands"}  # a part that only the commands (and itself) import
 HIL_ALLOWED = {part: {part, *LEAVES, *may} for part, may in ROWS.items()} | {leaf: {leaf} for leaf in LEAVES}
 
 
@@ -110,6 +112,19 @@ def test_every_row_is_a_package_or_a_leaf_module_of_hil() -> None:
     for part in HIL_ALLOWED:
         path = ROOT / part.replace(".", "/")
         assert (path / "__init__.py").is_file() or path.with_suffix(".py").is_file(), part
+
+
+def test_the_parts_only_the_commands_use_are_imported_by_nothing_else() -> None:
+    found = {}
+    for package in OURS:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            module = module_name(path)
+            for part, user in IMPORTED_ONLY_BY.items():
+                if within(module, part) or within(module, user):
+                    continue
+                if bad := [n for n in imported_modules(path.read_text()) if within(n, part)]:
+                    found[str(path.relative_to(ROOT))] = bad
+    assert found == {}
 
 
 def test_the_part_checker_catches_forbidden_imports() -> None:
