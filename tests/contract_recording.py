@@ -2,7 +2,7 @@
 navigation, the run's waypoints), written by the real Recorder, for the report's figures of what today's
 rig does not record yet. Its track: the robot round paper test 2's corners at 0.5 m/s, the user 0.8 m
 behind, the core's estimate a few cm off with a jump at each corner (a landmark change, Figure 13), and
-the outputs gated for a second of bending at the waist."""
+the outputs gated for a second of bending at the waist and for half a second without a skeleton."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from pybullet_world.lab import CYLINDER_RADIUS, CYLINDERS, ROOM
 CORNERS = [(1.0, 1.5), (1.0, 4.5), (4.0, 4.5), (4.0, 1.5)]
 RATE, SPEED, BEHIND = 50.0, 0.5, 0.8  # Hz, m/s, m
 BENT = (10.0, 11.0)  # s: the outputs gated (bent_waist)
+LOST = (14.0, 14.5)  # s: the user out of the Kinect's view, the skeleton lost (no_skeleton)
 
 
 def _track() -> list[tuple[float, float, float, int]]:
@@ -44,13 +45,16 @@ def write(path: Path, scenario: str = "walk", chunk_size: int = 256 << 10) -> in
             rec.pose(t, "/truth/robot", "world", (x, y, 0.0), (0.0, 0.0, math.sin(h / 2), math.cos(h / 2)))
             ux, uy = x - BEHIND * math.cos(h), y - BEHIND * math.sin(h)
             distance = BEHIND + 0.03 * math.sin(t)
+            lost = LOST[0] <= t < LOST[1]
             rec.json("/truth/user", t, {"x": ux, "y": uy, "heading": h, "speed": SPEED, "distance": distance,
-                                        "in_view": True, "grip": True, "torso": [ux, uy, 1.1]})
+                                        "in_view": not lost, "grip": True, "torso": [ux, uy, 1.1]})
             bent = BENT[0] <= t < BENT[1]
+            gated = bent or lost
             rec.json("/core/cycle", t, {
                 "t": t, "k": k, "topic": "/core/cycle",
-                "outputs": {"o_s": 0.0 if bent else 0.1, "o_t": 0.0 if bent else 0.05 * math.sin(t),
-                            "o_d": distance + 0.01, "reason": "bent_waist" if bent else ""},
+                "outputs": {"o_s": 0.0 if gated else 0.1, "o_t": 0.0 if gated else 0.05 * math.sin(t),
+                            "o_d": math.nan if lost else distance + 0.01,
+                            "reason": "bent_waist" if bent else "no_skeleton" if lost else ""},
                 "geometry": {"d_sh": 0.3, "theta_e": 0.2, "theta_h": 0.1,
                              "theta_v": math.radians(60.0 if bent else 20.0)},
                 "navigation": {"mode": "waypoints", "estimate": None if k < 10 else {

@@ -124,6 +124,7 @@ def test_a_recording_with_every_topic_draws_every_figure_whole(tmp_path: Path) -
     html = page.read_text()
     assert _cycles(page) == cycles
     assert "<td>gated_bent_waist</td><td class=num>5.556 %</td>" in html  # 50 of 900 cycles
+    assert "<td>gated_no_skeleton</td><td class=num>2.778 %</td>" in html  # 25 of 900
     assert "<td>distance_mean</td><td class=num>0.8" in html
     _every_figure_rendered(page, tmp_path / "full.png")
 
@@ -170,8 +171,9 @@ def test_a_missing_file_or_one_not_mcap_is_one_line_exit_2(tmp_path: Path) -> No
 def test_a_scenario_s_verdict_is_the_table(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     def evaluate(mcap: Path) -> Evaluation:  # a scenario's own metrics, from the recording it is given
         cycles = len(reader.read(mcap).cycles)
-        return Evaluation("judged", 3, [Metric("cycles", float(cycles), "", ">= 1000", cycles >= 1000, "too few"),
-                                        Metric("laps", 1.0, "", "== 1", True)])
+        return Evaluation("judged", 3, [
+            Metric("cycles", float(cycles), "", ">= 1000", cycles >= 1000, "too few"),
+            Metric("laps", 1.0, "", "== 1", True)])
 
     walk = SCENARIOS["walk"]
     monkeypatch.setitem(SCENARIOS, "judged", Scenario("judged", walk.policy, walk.drive_command,

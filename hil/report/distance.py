@@ -1,6 +1,7 @@
 """The user-robot distance over time with its mean (test 3, Figure 15; the paper measured 0.8101 m): the
 truth (eq. 21 on the true shoulders and torso, /truth/user) beside the core's O_D, and p_d, the distance
-the lead controller keeps (eq. 23)."""
+the lead controller keeps (eq. 23); shaded, where the user is out of the Kinect's view (the paper's
+skeleton lost at turns)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 from core import description
 from hil.report.outputs import cycle_times, series
 from hil.report.run_data import RunData, number
-from hil.report.style import ESTIMATE, TRUTH, Figure, finish, pyplot
+from hil.report.style import ESTIMATE, OUT_OF_VIEW, TRUTH, Figure, finish, pyplot, shade
 
 
 def truth(data: RunData) -> tuple[np.ndarray, np.ndarray]:
@@ -44,6 +45,8 @@ def draw(data: RunData, out: Path) -> Figure:
         m = mean(d)
         ax.plot(t, d, lw=1, color=colour, label=label)
         ax.axhline(m, color=colour, ls="--", lw=1, label=f"mean {m:.4f} m")
+    out_of_view = np.array([u.get("in_view") is False for u in data.user])
+    shade(ax, t_true, out_of_view, OUT_OF_VIEW, "user out of the Kinect's view")
     p_d = description.load().control.desired_distance
     ax.axhline(p_d, color="0.3", ls=":", lw=1, label=f"p_d {p_d:g} m")
     finish(fig, ax, fig_, out, f"{data.scenario or 'run'}: user-robot distance", "time (s)", "distance (m)")

@@ -15,6 +15,7 @@ from core.outputs import Reason
 
 START, WAYPOINT, END = "tab:red", "tab:green", "black"
 TRUTH, ESTIMATE, USER = "tab:blue", "tab:orange", "tab:purple"
+OUT_OF_VIEW = "tab:red"  # the user outside the Kinect's field of view (the paper's lost skeleton at turns)
 # none blue, the colour of the lines they shade
 PALETTE = ("tab:purple", "tab:red", "tab:brown", "tab:pink", "tab:gray", "tab:orange", "tab:olive",
            "tab:cyan")
@@ -61,11 +62,15 @@ def finish(fig: Any, ax: Any, figure: Figure, out: Path, title: str, xlabel: str
     save(fig, figure, out)
 
 
+def shade(ax: Any, t: np.ndarray, on: np.ndarray, colour: str, label: str | None) -> None:
+    """The samples where `on` holds, shaded the axes' full height (each until the next sample)."""
+    if on.any():
+        ax.fill_between(t, 0, 1, where=on, step="post", transform=ax.get_xaxis_transform(), color=colour,
+                        alpha=0.18, lw=0, label=label)
+
+
 def shade_gates(ax: Any, t: np.ndarray, reasons: list[str], label: bool = False) -> None:
     """Each cycle whose outputs a gate forced to zero, shaded by the gate's reason."""
     for reason, colour in GATES.items():
-        on = np.array([r == reason for r in reasons])
-        if on.any():
-            ax.fill_between(t, 0, 1, where=on, step="post", transform=ax.get_xaxis_transform(),
-                            color=colour, alpha=0.18, lw=0, label=f"gated: {reason}" if label else None)
+        shade(ax, t, np.array([r == reason for r in reasons]), colour, f"gated: {reason}" if label else None)
     ax.grid(alpha=0.3)
