@@ -7,6 +7,7 @@ exit status 2."""
 from __future__ import annotations
 
 import os
+import random
 import re
 import signal
 import subprocess
@@ -185,3 +186,18 @@ def test_a_scenario_s_verdict_is_the_table(tmp_path: Path, monkeypatch: pytest.M
     assert ("<tr><td>cycles</td><td class=num>900</td><td>&gt;= 1000</td><td class=fail>FAIL</td>"
             "<td>too few</td></tr>") in html
     assert "<td>laps</td><td class=num>1</td><td>== 1</td><td class=pass>pass</td>" in html
+
+
+def test_a_recording_damaged_inside_is_one_line_exit_2(tmp_path: Path) -> None:
+    # before: zstandard's ZstdError traceback from a chunk whose bytes were overwritten
+    good = tmp_path / "good.mcap"
+    contract_recording.write(good, chunk_size=16 << 10)
+    data = bytearray(good.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 3000] = random.Random(1).randbytes(3000)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    done = _cli("report", str(damaged))
+    assert done.returncode == exit_codes.USAGE
+    said = _stderr(done)
+    assert len(said) == 1 and said[0].startswith(f"lead-hil report: {damaged}: damaged ("), done.stderr

@@ -15,10 +15,14 @@ from hil.recording.reader import RecordingError
 from hil.report.build import default_out, write
 from hil.run import exit_codes
 
+EPILOG = (f"exit status: {exit_codes.OK} the page is written (also for a recording cut short), "
+          f"{exit_codes.USAGE} the recording is missing, not an MCAP file or damaged, or the page cannot "
+          "be written")
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser("report", help="a run's recording as an HTML page with the paper's figures",
-                       description=__doc__, epilog=exit_codes.EPILOG)
+                       description=__doc__, epilog=EPILOG)
     p.add_argument("recording", type=Path, help="the run's MCAP file (lead-hil run's SCENARIO-seedN.mcap)")
     p.add_argument("--out", type=arguments.out_dir, default=None,
                    help="the page's folder (default: RUN.report beside RUN.mcap)")

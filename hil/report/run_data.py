@@ -18,6 +18,7 @@ from typing import Any
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from zstandard import ZstdError
 
 from hil.recording import reader
 from hil.recording.writer import recover
@@ -75,14 +76,16 @@ def load(path: Path, whole: Path, cut_short: bool) -> RunData:
     data = RunData(path, cut_short)
     try:
         _read(whole, data)
-    except (McapError, EOFError) as exc:
+    # bytes damaged inside a file: a record's header (ValueError: a bad length, text that is not UTF-8), a
+    # chunk's compressed bytes (ZstdError) or its contents (McapError: the CRC)
+    except (McapError, EOFError, ValueError, ZstdError) as exc:
         raise reader.RecordingError(f"damaged ({type(exc).__name__}: {exc})") from exc
     return data
 
 
 def _read(whole: Path, data: RunData) -> None:
     with whole.open("rb") as f:
-        mcap = make_reader(f)
+        mcap = make_reader(f, validate_crcs=True)
         for record in mcap.iter_metadata():
             data.metadata[record.name] = dict(record.metadata)
         for _, channel, message in mcap.iter_messages(topics=[ROBOT, USER, SCENE, CYCLE]):
