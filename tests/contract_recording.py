@@ -39,7 +39,8 @@ def write(path: Path, scenario: str = "walk", chunk_size: int = 256 << 10) -> in
         cylinders = [[x, y, CYLINDER_RADIUS] for x, y in CYLINDERS]
         rec.json("/truth/scene", 0.0, {"room": list(ROOM), "cylinders": cylinders,
                                        "landmarks": [[k + 1, 1.0 + k % 4, 1.5 + k // 4] for k in range(16)],
-                                       "start": [*CORNERS[0], math.pi / 2], "robot_radius": 0.25})
+                                       "start": [*CORNERS[0], math.pi / 2], "robot_radius": 0.25,
+                                       "user": {"height": 1.72, "handedness": "left"}})
         for k, (x, y, h, leg) in enumerate(track):
             t = k / RATE
             rec.pose(t, "/truth/robot", "world", (x, y, 0.0), (0.0, 0.0, math.sin(h / 2), math.cos(h / 2)))

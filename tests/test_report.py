@@ -127,6 +127,7 @@ def test_a_recording_with_every_topic_draws_every_figure_whole(tmp_path: Path) -
     assert "<td>gated_bent_waist</td><td class=num>5.556 %</td>" in html  # 50 of 900 cycles
     assert "<td>gated_no_skeleton</td><td class=num>2.778 %</td>" in html  # 25 of 900
     assert "<td>distance_mean</td><td class=num>0.8" in html
+    assert "<td>user</td><td>handedness left, height 1.72</td>" in html  # the seed's user (/truth/scene)
     _every_figure_rendered(page, tmp_path / "full.png")
 
 

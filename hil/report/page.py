@@ -35,6 +35,9 @@ def html(data: RunData, figures: list[Figure], table: Table) -> str:
                      f"<code>lead-hil recover {escape(str(data.path))}</code> saves that into a finished "
                      "file.</p>")
     facts = [("recording", str(data.path)), ("messages read", str(data.messages)), *sorted(run.items())]
+    user = (data.scene or {}).get("user")
+    if isinstance(user, dict):  # who the seed's user is (/truth/scene)
+        facts.append(("user", ", ".join(f"{k} {v}" for k, v in sorted(user.items()))))
     parts.append(_rows("The run", [], [[f"<td>{escape(k)}</td>", f"<td>{escape(v)}</td>"] for k, v in facts]))
     for fig in figures:
         parts.append(f"<figure id={fig.name}><h2>{escape(fig.caption)}</h2>")
