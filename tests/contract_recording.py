@@ -20,19 +20,20 @@ BENT = (10.0, 11.0)  # s: the outputs gated (bent_waist)
 LOST = (14.0, 14.5)  # s: the user out of the Kinect's view, the skeleton lost (no_skeleton)
 
 
-def _track() -> list[tuple[float, float, float, int]]:
+def _track(seconds: float | None) -> list[tuple[float, float, float, int]]:
     """(x, y, heading, leg) at RATE along the corners."""
     out = []
     for leg, ((x0, y0), (x1, y1)) in enumerate(itertools.pairwise(CORNERS)):
         n = int(math.dist((x0, y0), (x1, y1)) / SPEED * RATE)
         h = math.atan2(y1 - y0, x1 - x0)
         out += [(x0 + (x1 - x0) * i / n, y0 + (y1 - y0) * i / n, h, leg) for i in range(n)]
-    return out
+    return out if seconds is None else out[: int(seconds * RATE)]
 
 
-def write(path: Path, scenario: str = "walk", chunk_size: int = 256 << 10) -> int:
-    """The recording; returns its number of cycles."""
-    track = _track()
+def write(path: Path, scenario: str = "walk", chunk_size: int = 256 << 10,
+          seconds: float | None = None) -> int:
+    """The recording (only its first `seconds`, if given); returns its number of cycles."""
+    track = _track(seconds)
     with Recorder(path, chunk_size=chunk_size) as rec:
         rec.metadata("run", {"scenario": scenario, "seed": "3", "clock": "lockstep", "mode": "waypoints",
                              "waypoints": json.dumps(CORNERS), "laps": "1"})

@@ -17,10 +17,13 @@ from pathlib import Path
 import browser
 import contract_recording
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from conftest import lead_hil, project_env
 from hil.recording import reader
 from hil.recording.writer import Recorder
+from hil.report import run_data
 from hil.report.build import write
 from hil.rig import Scenario
 from hil.run import exit_codes
@@ -202,3 +205,27 @@ def test_a_recording_damaged_inside_is_one_line_exit_2(tmp_path: Path) -> None:
     assert done.returncode == exit_codes.USAGE
     said = _stderr(done)
     assert len(said) == 1 and said[0].startswith(f"lead-hil report: {damaged}: damaged ("), done.stderr
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("small") / "small.mcap"
+    contract_recording.write(path, chunk_size=4 << 10, seconds=3.0)
+    return path
+
+
+@settings(max_examples=300, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(at=st.floats(0.0, 1.0), junk=st.binary(min_size=1, max_size=64), cut=st.booleans())
+def test_damaged_bytes_give_the_data_before_them_or_a_recording_error(tmp_path: Path, small: Path, at: float,
+                                                                      junk: bytes, cut: bool) -> None:
+    whole = small.read_bytes()
+    i = int(at * (len(whole) - 1))
+    damaged = whole[:i] + junk + (b"" if cut else whole[i + len(junk):])
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(damaged)
+    try:
+        data = run_data.load(path)
+    except reader.RecordingError as exc:
+        assert str(exc).startswith(("not an MCAP recording", "damaged (")), exc
+    else:
+        assert len(data.cycles) <= 150 and data.cut_short == (damaged[-8:] != whole[-8:])

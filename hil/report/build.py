@@ -7,7 +7,7 @@ from pathlib import Path
 from hil.report import distance, outputs, track
 from hil.report.metrics_table import table
 from hil.report.page import html
-from hil.report.run_data import RunData, finished, load
+from hil.report.run_data import RunData, load
 
 DRAW = (track.draw, outputs.draw, distance.draw)  # the page's figures, in its order
 
@@ -20,9 +20,8 @@ def default_out(recording: Path) -> Path:
 def write(recording: Path, out: Path) -> tuple[Path, RunData]:
     """Write the report of `recording` into `out` (made if need be); its page's path and the data drawn.
     Raises hil.recording.reader.RecordingError for a file that is not a recording, OSError if unreadable."""
-    with finished(recording) as (whole, cut_short):
-        data = load(recording, whole, cut_short)
-        metrics = table(data, whole)
+    data = load(recording)
+    metrics = table(data)
     out.mkdir(parents=True, exist_ok=True)
     figures = [draw(data, out) for draw in DRAW]
     page = out / "index.html"

@@ -6,11 +6,10 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from hil.report import distance
 from hil.report.outputs import cycle_times, reasons, series
-from hil.report.run_data import RunData
+from hil.report.run_data import RunData, finished
 from hil.scenarios import SCENARIOS
 from hil.verdict import Metric
 
@@ -23,8 +22,7 @@ class Table:
     notes: list[str] = field(default_factory=list)
 
 
-def table(data: RunData, whole: Path) -> Table:
-    """`whole`: the finished file the scenario reads (the recording, or what a cut-short one holds)."""
+def table(data: RunData) -> Table:
     scenario = SCENARIOS.get(data.scenario or "")
     if scenario is None:
         known = ", ".join(sorted(SCENARIOS))
@@ -34,7 +32,8 @@ def table(data: RunData, whole: Path) -> Table:
         return Table("Figures of the run", plain(data),
                      notes=[f"scenario {scenario.name} has no evaluation: no verdict; the page's figures"])
     try:
-        ev = scenario.evaluate(whole)
+        with finished(data) as whole:
+            ev = scenario.evaluate(whole)
     except Exception as exc:  # the page still shows the figures of a run its scenario cannot judge
         return Table("Figures of the run", plain(data),
                      notes=[f"scenario {scenario.name}'s evaluation failed: {type(exc).__name__}: {exc}"])

@@ -1,14 +1,15 @@
 """What a report draws, read from a recording: the run's metadata, the core's cycles, the robot's and the
-user's truth and the scene (docs/report.md lists the topics). A recording cut short is read up to its cut
-through `hil.recording.writer.recover` (into a temporary file), and says so.
-
-Only the topics a figure needs are parsed: depth images and bytes on the wires are skipped."""
+user's truth and the scene (docs/report.md lists the topics). A recording cut short is read up to its cut,
+and says so. Only the topics a figure needs are parsed: depth images and bytes on the wires are skipped."""
 
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import math
+import os
+import struct
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -17,13 +18,15 @@ from typing import Any
 
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
+from mcap.records import Channel, DataEnd, Message, Metadata
+from mcap.stream_reader import StreamReader
 from zstandard import ZstdError
 
 from hil.recording import reader
 from hil.recording.writer import recover
 
 ROBOT, USER, SCENE, CYCLE = "/truth/robot", "/truth/user", "/truth/scene", "/core/cycle"
+TOPICS = (ROBOT, USER, SCENE, CYCLE)
 
 
 @dataclass
@@ -56,51 +59,80 @@ class RunData:
 
 
 @contextlib.contextmanager
-def finished(path: Path) -> Iterator[tuple[Path, bool]]:
-    """A finished file with what `path` holds (`path` itself, or its records up to the cut), and whether
-    `path` was cut short.
-    Raises reader.RecordingError for a file that is not an MCAP recording, OSError for one not readable."""
+def finished(data: RunData) -> Iterator[Path]:
+    """A finished file with what the recording holds: itself, or (cut short) its records up to the cut,
+    copied by `recover` into a temporary file, for what reads only finished files (a scenario's verdict)."""
+    if not data.cut_short:
+        yield data.path
+        return
+    with tempfile.TemporaryDirectory(prefix="lead-hil-report-") as tmp:
+        whole = Path(tmp) / data.path.name
+        recover(data.path, whole)
+        yield whole
+
+
+def load(path: Path) -> RunData:
+    """The run's data; a recording cut short up to its cut. Raises reader.RecordingError for a file that is
+    not an MCAP recording or is damaged before its end, OSError for one that cannot be read."""
     try:
         reader.check(path)
+        data = RunData(path)
     except reader.CutShort:
-        with tempfile.TemporaryDirectory(prefix="lead-hil-report-") as tmp:
-            whole = Path(tmp) / path.name
-            recover(path, whole)
-            yield whole, True
-        return
-    yield path, False
-
-
-def load(path: Path, whole: Path, cut_short: bool) -> RunData:
-    """The run's data from `whole` (a finished file: see `finished`), as the recording `path`."""
-    data = RunData(path, cut_short)
+        data = RunData(path, cut_short=True)
     try:
-        _read(whole, data)
-    # bytes damaged inside a file: a record's header (ValueError: a bad length, text that is not UTF-8), a
-    # chunk's compressed bytes (ZstdError) or its contents (McapError: the CRC)
-    except (McapError, EOFError, ValueError, ZstdError) as exc:
-        raise reader.RecordingError(f"damaged ({type(exc).__name__}: {exc})") from exc
+        _read(data)
+    # bytes damaged: a record's header (ValueError: text that is not UTF-8; struct.error: a field cut;
+    # OverflowError: a size beyond any buffer), a chunk's compressed bytes (ZstdError) or contents
+    # (McapError: its CRC), or (EOFError) a file's cut
+    except (McapError, EOFError, ValueError, struct.error, OverflowError, ZstdError) as exc:
+        if not data.cut_short:
+            raise reader.RecordingError(f"damaged ({type(exc).__name__}: {exc})") from exc
     return data
 
 
-def _read(whole: Path, data: RunData) -> None:
-    with whole.open("rb") as f:
-        mcap = make_reader(f, validate_crcs=True)
-        for record in mcap.iter_metadata():
-            data.metadata[record.name] = dict(record.metadata)
-        for _, channel, message in mcap.iter_messages(topics=[ROBOT, USER, SCENE, CYCLE]):
-            data.messages += 1
-            t = message.log_time / 1e9
-            if channel.topic == ROBOT:
-                pose = PoseInFrame()
-                pose.ParseFromString(message.data)
-                data.robot.append((t, pose.pose.position.x, pose.pose.position.y))
-            elif channel.topic == USER:
-                data.user.append({**json.loads(message.data), "t": t})
-            elif channel.topic == SCENE:
-                data.scene = json.loads(message.data)
-            else:
-                data.cycles.append(json.loads(message.data))
+def _read(data: RunData) -> None:
+    """In the order written, as far as the file goes (streamed: a file cut short has no index to seek by)."""
+    topics: dict[int, str] = {}
+    with _Bounded(io.FileIO(data.path)) as f:
+        stream = StreamReader(f, emit_chunks=False, validate_crcs=True, record_size_limit=f.size)
+        for record in stream.records:
+            if isinstance(record, DataEnd):
+                return  # the summary that follows indexes what was read
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            elif isinstance(record, Metadata):
+                data.metadata[record.name] = dict(record.metadata)
+            elif isinstance(record, Message) and topics.get(record.channel_id) in TOPICS:
+                _message(data, topics[record.channel_id], record)
+
+
+class _Bounded(io.BufferedReader):
+    """A file that never reads past its end: a length damaged inside a record (the reader reads a chunk's
+    data by its own length field) reads what is left, and fails as a cut, instead of allocating its value."""
+
+    def __init__(self, raw: io.FileIO) -> None:
+        super().__init__(raw)
+        self.size = os.fstat(raw.fileno()).st_size
+
+    def read(self, n: int | None = -1) -> bytes:
+        if n is None or n < 0:
+            return super().read()
+        return super().read(min(n, max(0, self.size - self.tell())))
+
+
+def _message(data: RunData, topic: str, message: Message) -> None:
+    data.messages += 1
+    t = message.log_time / 1e9
+    if topic == ROBOT:
+        pose = PoseInFrame()
+        pose.ParseFromString(message.data)
+        data.robot.append((t, pose.pose.position.x, pose.pose.position.y))
+    elif topic == USER:
+        data.user.append({**json.loads(message.data), "t": t})
+    elif topic == SCENE:
+        data.scene = json.loads(message.data)
+    else:
+        data.cycles.append(json.loads(message.data))
 
 
 def number(value: Any) -> float:
