@@ -186,7 +186,7 @@ def test_a_scenario_s_verdict_is_the_table(tmp_path: Path, monkeypatch: pytest.M
     contract_recording.write(tmp_path / "judged.mcap", scenario="judged")
     page, _ = write(tmp_path / "judged.mcap", tmp_path / "page")
     html = page.read_text()
-    assert "<h2>Verdict of judged (seed 3): FAIL (cycles)</h2>" in html
+    assert "<h2 class=fail>Verdict of judged (seed 3): FAIL (cycles)</h2>" in html
     assert ("<tr><td>cycles</td><td class=num>900</td><td>&gt;= 1000</td><td class=fail>FAIL</td>"
             "<td>too few</td></tr>") in html
     assert "<td>laps</td><td class=num>1</td><td>== 1</td><td class=pass>pass</td>" in html

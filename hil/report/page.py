@@ -52,18 +52,21 @@ def html(data: RunData, figures: list[Figure], table: Table) -> str:
     return "\n".join(parts)
 
 
-def _rows(heading: str, columns: list[str], rows: list[list[str]], attrs: str = "") -> str:
+def _rows(heading: str, columns: list[str], rows: list[list[str]], attrs: str = "",
+          heading_attrs: str = "") -> str:
     """A table under its heading; `rows` are cells already rendered (<td>...</td>)."""
     head = "<tr>" + "".join(f"<th>{c}</th>" for c in columns) + "</tr>" if columns else ""
     body = "".join("<tr>" + "".join(cells) + "</tr>" for cells in rows)
-    return f"<h2>{escape(heading)}</h2><table{attrs}>{head}{body}</table>"
+    return f"<h2{heading_attrs}>{escape(heading)}</h2><table{attrs}>{head}{body}</table>"
 
 
 def _table(table: Table) -> str:
     rows = [[f"<td>{escape(m.name)}</td>", f"<td class=num>{_value(m)}</td>", f"<td>{escape(m.limit)}</td>",
              _judged(m), f"<td>{escape(m.note)}</td>"] for m in table.metrics]
     notes = "".join(f"<p class=absent>{escape(n)}</p>" for n in table.notes)
-    return _rows(table.heading, ["metric", "value", "limit", "passed", "note"], rows, " id=metrics") + notes
+    verdict = "" if table.passed is None else " class=pass" if table.passed else " class=fail"
+    return (_rows(table.heading, ["metric", "value", "limit", "passed", "note"], rows, " id=metrics",
+                  verdict) + notes)
 
 
 def _value(m: Metric) -> str:
