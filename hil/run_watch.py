@@ -1,4 +1,4 @@
-"""The rig's watch over the processes a run waits on, and what it tells its user while it runs.
+"""The rig's watch over the processes a run waits on (what a run shows its user: hil.run.progress).
 
 A dead peer must end the run, not slow it: a lockstep rig whose core has died would wait out its cycle
 timeout at every cycle boundary (the tester's run crawled 1.3 s of world time in 3 min 43 s). So must a
@@ -10,7 +10,6 @@ process, how it ended and, for the core, its log."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
 from hil.peer_died import PeerDied, how_it_ended
@@ -18,13 +17,11 @@ from hil.peer_died import PeerDied, how_it_ended
 if TYPE_CHECKING:
     from hil.coreside.gate import CoreGate
     from hil.coreside.process import CoreProcess
-    from hil.coreside.telemetry_sink import TelemetrySink
     from hil.delivery.process import DeliveryProcess
     from hil.recording.process import RecorderProcess
     from hil.rigfile import RigSpec
     from pybullet_world.world import World
 
-PROGRESS = 10.0  # s of wall time between progress lines
 SILENT_CYCLES = 5  # cycles in a row a living core may leave unanswered before the run is ended
 CHECK = 0.001  # s of wall time between looks
 
@@ -38,23 +35,18 @@ class Watched(Protocol):
     recorder: RecorderProcess
     deliveries: list[DeliveryProcess]
     gate: CoreGate | None
-    telemetry: TelemetrySink | None
 
 
 class RunWatch:
     def __init__(self, rig: Watched) -> None:
         self.rig = rig
-        self.say: Callable[[str], None] | None = None  # where progress lines go (None: nowhere)
-        self._cycling_said = False
-        self._next_progress = time.monotonic() + PROGRESS
-        self._wall0 = time.monotonic()
         self._last = -1.0
         self._answered = -1  # the core's answered cycles at the last look
         self._timeouts_then = 0  # the cycle wait's timeouts when that count last moved
 
     def check(self) -> None:
-        """Raise PeerDied if the core, the recorder's process or a delivery worker has ended; say the
-        run's progress if someone listens. At most one look per CHECK s of wall time."""
+        """Raise PeerDied if the core, the recorder's process or a delivery worker has ended. At most one
+        look per CHECK s of wall time."""
         if (now := time.monotonic()) - self._last < CHECK:
             return
         self._last = now
@@ -71,8 +63,6 @@ class RunWatch:
         for d in rig.deliveries:
             if d.proc is not None and d.proc.poll() is not None:
                 raise d.ended()
-        if self.say is not None:
-            self._progress(self.say)
 
     def _silence(self, rig: Watched) -> None:
         """A core that lives but answers no cycle (hung, stopped, or its frames lost on the way) would
@@ -86,14 +76,3 @@ class RunWatch:
             raise PeerDied(f"the core (pid {rig.core.proc.pid}, alive) has answered none of the last "
                            f"{silent} cycles within {rig.spec.core_timeout} s each, at {rig.world.t:.3f} s "
                            f"of world time; its log: {rig.core.log}")
-
-    def _progress(self, say: Callable[[str], None]) -> None:
-        rig = self.rig
-        if not self._cycling_said and rig.telemetry is not None and (c := rig.telemetry.cycling()):
-            self._cycling_said = True
-            say(f"core: cycling from T_0 = {float(c['first']):.3f} s of world time")
-        now = time.monotonic()
-        if now >= self._next_progress:
-            self._next_progress = now + PROGRESS
-            cycles = "" if rig.telemetry is None else f", {rig.telemetry.cycles} core cycles"
-            say(f"run: {rig.world.t:.1f} s of world time after {now - self._wall0:.0f} s{cycles}")

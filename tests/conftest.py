@@ -7,6 +7,7 @@ import os
 import sys
 import threading
 from collections.abc import Callable
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TypeVar
 
@@ -17,6 +18,11 @@ from hil.child_env import checkout_env
 from hil.delivery.fair_slice import set_slice
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The project's own scenario tests use its pytest plugin as a user's would (hil_run); installed, pytest
+# has loaded it by its entry point, and a second load would be refused. In a checkout not (re)installed:
+PLUGIN = "hil.pytest_plugin"
+pytest_plugins = [] if any(ep.value == PLUGIN for ep in entry_points(group="pytest11")) else [PLUGIN]
 
 T = TypeVar("T")
 

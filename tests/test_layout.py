@@ -80,7 +80,8 @@ ROWS = {
     "hil.canbus": {"hil.ports", "hil.recording"},
     "hil.devices": LOWER | {"hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
     "hil.coreside": {"hil.canbus", "hil.recording", "hil.devices"},
-    "hil.run": {"hil.recording", "hil.rig"},  # above the rig: how a run ends, told to its user
+    # above the rig: a run (hil.run.scenario_run: the rig, its core, its verdict), how it ends, told
+    "hil.run": {"hil.recording", "hil.rig", "hil.rigfile", "hil.core_config", "hil.coreside", "hil.devices"},
 }
 HIL_ALLOWED = {part: {part, *LEAVES, *may} for part, may in ROWS.items()} | {leaf: {leaf} for leaf in LEAVES}
 
@@ -117,7 +118,7 @@ def test_the_part_checker_catches_forbidden_imports() -> None:
     assert hil_part("hil.clock") == "hil.clock" and hil_part("hil.commands.run") is None
     rig = "from hil.rig import Rig\nfrom hil import rigfile\n"
     assert violations("hil.ports", rig, HIL_ALLOWED) == ["hil.rig", "hil.rigfile"]
-    assert violations("hil.run", rig, HIL_ALLOWED) == ["hil.rigfile"]
+    assert violations("hil.run", rig + "from hil import replay\n", HIL_ALLOWED) == ["hil.replay"]
     assert violations("hil.delivery", "from hil.ports.port import Port\n", HIL_ALLOWED) == ["hil.ports.port"]
     assert violations("hil.recording", "def f():\n    import hil.canbus.hub\n", HIL_ALLOWED) == [
         "hil.canbus.hub"]

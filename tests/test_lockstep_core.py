@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -15,18 +16,18 @@ from test_core_app import check_grid
 from conftest import kernel_sets_slices, lead_hil, project_env
 from core.protocols import canopen as co
 from hil.delivery.fair_slice import LONG_SLICE
+from hil.run.scenario_run import RunResult
 
 pytestmark = pytest.mark.slow  # each a run of the core's process: 12-37 s on an idle machine, 60-70 s loaded
 
 COMMANDS = {co.RPDO_BASE[0] + 1, co.RPDO_BASE[0] + 2, co.SYNC_ID}  # what the core sends each cycle
 
 
-def _run(out: Path, seed: int) -> Path:
-    argv = lead_hil("run", "walk", "--seed", str(seed), "--duration", "1.5", "--out", str(out))
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=project_env())
-    assert done.returncode == 0, done.stderr + done.stdout
-    assert "core: exit status" in done.stdout and "did not answer" not in done.stdout, done.stdout
-    return out / f"walk-seed{seed}.mcap"
+def _run(hil_run: Callable[..., RunResult], seed: int) -> Path:
+    """A run through the project's pytest plugin (hil.pytest_plugin), as a user's test makes one."""
+    result = hil_run("walk", seed=seed, duration=1.5)
+    assert result.passed, result  # every cycle answered, the core stopped cleanly (exit status 0)
+    return result.mcap
 
 
 def _topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
@@ -47,8 +48,8 @@ def test_the_core_stops_cleanly_at_the_end_of_a_run(tmp_path: Path) -> None:
     assert done.returncode == 0 and "core: exit status 0" in done.stdout, done.stdout
 
 
-def test_two_runs_with_one_seed_put_the_same_frames_on_the_bus(tmp_path: Path) -> None:
-    a, b, other = (_topics(_run(tmp_path / d, s)) for d, s in (("a", 0), ("b", 0), ("c", 1)))
+def test_two_runs_with_one_seed_put_the_same_frames_on_the_bus(hil_run: Callable[..., RunResult]) -> None:
+    a, b, other = (_topics(_run(hil_run, s)) for s in (0, 0, 1))
     can_a, can_b = a["/can/can0"], b["/can/can0"]
     commands = [(t, f) for t, f in can_a if json.loads(f)["arbitration_id"] in COMMANDS]
     assert len(commands) >= 3 * 70  # 1.5 s of 50 Hz cycles, 3 frames each

@@ -3,6 +3,7 @@ exit status of hil.run.exit_codes, and a recording that holds nothing removed (h
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -28,21 +29,23 @@ def start_failed(rig: Rig) -> int:
     return exit_codes.PEER_DIED if died else exit_codes.FAILED
 
 
-def guarded(command: str, mcap: Path, body: Callable[[Interrupts], int]) -> int:
+def guarded(command: str, mcap: Path, body: Callable[[Interrupts], int],
+            say: Callable[[object], None] | None = None) -> int:
     """`body(interrupts)`'s status, with SIGINT/SIGTERM, a dead peer and a rig that could not be set up
-    (OSError: a port taken, a folder not writable) said in one line each."""
+    (OSError: a port taken, a folder not writable) said in one line each (by `say`; default `fail`)."""
+    say = say or functools.partial(fail, command)
     code = exit_codes.FAILED
     try:
         with Interrupts() as interrupts:
             code = body(interrupts)
     except Interrupted as exc:  # where the rig stood (building, starting the core): it has been closed
-        fail(command, f"{exc} before the {command} could end in order; its recording is finished")
+        say(f"{exc} before the {command} could end in order; its recording is finished")
         code = exit_codes.interrupted(exc.signum)
     except (PeerDied, RecorderError) as exc:
-        fail(command, exc)
+        say(exc)
         code = exit_codes.PEER_DIED
     except OSError as exc:
-        fail(command, exc)
+        say(exc)
         code = exit_codes.USAGE
     finally:
         if code != exit_codes.OK:
