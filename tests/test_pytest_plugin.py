@@ -5,6 +5,9 @@ package's pytest11 entry point, so that installing lead-hil installs it."""
 
 from __future__ import annotations
 
+import json
+import re
+import socket
 import tomllib
 from pathlib import Path
 
@@ -12,7 +15,10 @@ import pytest
 
 from conftest import ROOT
 from hil import rigfile
-from hil.pytest_plugin import DEFAULT_ENV
+from hil.ports.tcp import ListenError
+from hil.pytest_plugin import DEFAULT_ENV, any_port
+from hil.rig import Rig
+from hil.scenarios import SCENARIOS
 
 pytest_plugins = ["pytester"]
 
@@ -91,7 +97,7 @@ def test_a_user_s_tests_run_scenarios_and_keep_a_failed_test_s_recording(user: p
     assert kept.stat().st_size > 10_000
     assert "hil runs" in out and f"walk seed 4: exit status 0; recording {kept}" in out
     # the verdict: computed from the finished recording; a failed one is exit status 1 and its table
-    status, samples, problems = __import__("json").loads((user.path / "verdict.txt").read_text())
+    status, samples, problems = json.loads((user.path / "verdict.txt").read_text())
     assert status == 1 and 0 < samples < 1000  # 0.5 s at the control rate (50 Hz)
     assert problems == ["judged failed its verdict: truth_samples"]
     assert "judged, seed 0: FAILED (1 of 1)" in out and "truth_samples" in out and "FAIL" in out
@@ -140,3 +146,48 @@ def test_a_bad_rig_file_is_one_usage_error(user: pytest.Pytester) -> None:
     done = user.runpytest_subprocess(*PLUGIN, f"--hil-env={env}", timeout=120)
     assert done.ret == pytest.ExitCode.USAGE_ERROR
     assert "--hil-env:" in done.stderr.str() and "Traceback" not in done.stderr.str()
+
+
+SHARDED = '''
+import pytest
+
+
+@pytest.mark.parametrize("seed", range(7))
+def test_matrix(seed):
+    pass
+'''
+
+
+def test_shards_split_the_matrix_into_disjoint_shares_that_cover_it(pytester: pytest.Pytester,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))
+    pytester.makepyfile(test_sharded=SHARDED)
+    shares = []
+    for i in (1, 2, 3):
+        done = pytester.runpytest_subprocess(*PLUGIN, f"--hil-shard={i}/3", "-v", timeout=120)
+        shares.append(set(re.findall(r"test_matrix\[(\d)\] PASSED", done.stdout.str())))
+        assert f"{7 - len(shares[-1])} deselected" in done.stdout.str()
+    assert [len(s) for s in shares] == [3, 2, 2]
+    assert set.union(*shares) == {str(k) for k in range(7)} and sum(map(len, shares)) == 7
+    bad = pytester.runpytest_subprocess(*PLUGIN, "--hil-shard=4/3", timeout=120)
+    assert bad.ret == pytest.ExitCode.USAGE_ERROR and "I must be within 1..N" in bad.stderr.str()
+
+
+def test_under_xdist_a_fixed_tcp_port_becomes_any_free_one(tmp_path: Path) -> None:
+    with socket.socket() as taken:  # another worker's laser, on the rig file's port
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        env = tmp_path / "rig.toml"
+        env.write_text(rigfile.DEFAULT_PATH.read_text().replace(
+            'transport = "usb"', f'transport = "ethernet"\ntcp_port = {port}'))
+        spec = rigfile.load(env, out=tmp_path, core=False)
+        with pytest.raises(ListenError, match="Address already in use"):
+            Rig(spec, SCENARIOS["walk"], tmp_path, tmp_path / "a.mcap")
+        own = any_port(spec)
+        assert own.devices["laser"].options == {**spec.devices["laser"].options, "tcp_port": 0}
+        assert {n: d for n, d in own.devices.items() if n != "laser"} == {
+            n: d for n, d in spec.devices.items() if n != "laser"}
+        with Rig(own, SCENARIOS["walk"], tmp_path, tmp_path / "b.mcap") as rig:
+            where = rig.ports()["laser"]
+        assert where.startswith("socket://127.0.0.1:") and not where.endswith(f":{port}")

@@ -3,6 +3,7 @@ the rig's scenarios and assert on their verdicts (docs/pytest-plugin.md).
 
 - `--hil-env FILE`: the rig file (default: all emulated, hil/data/rig.toml); `--hil-out DIR`: keep every
   run's files in DIR/TEST/ (default: only a failed test's, in its tmp_path).
+- `--hil-shard I/N`: only every N-th collected test, from the I-th: a matrix spread over N machines.
 - `hil_spec`: the rig file, read (hil.rigfile.RigSpec).
 - `hil_run(scenario, seed=..., duration=..., realtime=..., core=...) -> RunResult`: one run
   (hil.run.scenario_run) recorded to the test's tmp_path. A failed test's report names its recordings
@@ -18,6 +19,7 @@ imported only when a test uses it (it takes seconds).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import re
@@ -46,6 +48,20 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption("--hil-out", metavar="DIR", default=None,
                     help="keep every run's recording in DIR/TEST/ (default: only a failed test's, in its "
                          "tmp_path)")
+    group.addoption("--hil-shard", metavar="I/N", type=shard, default=None,
+                    help="run only the I-th of N equal shares of the collected tests (1 <= I <= N): one "
+                         "share per machine")
+
+
+def shard(text: str) -> tuple[int, int]:
+    """`I/N` -> (I, N), 1 <= I <= N."""
+    try:
+        i, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not I/N (e.g. 2/3)") from None
+    if not 1 <= i <= n:
+        raise argparse.ArgumentTypeError(f"{text}: I must be within 1..N")
+    return i, n
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -70,6 +86,12 @@ def spec(config: pytest.Config) -> RigSpec:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if (share := config.getoption("--hil-shard")) is not None:
+        # every N-th test of the collection, which is the same on every machine (and every xdist worker)
+        i, n = share
+        keep = [item for k, item in enumerate(items) if k % n == i - 1]
+        config.hook.pytest_deselected(items=[item for k, item in enumerate(items) if k % n != i - 1])
+        items[:] = keep
     for item in items:
         for mark in item.iter_markers("hil_real"):
             from hil.devices import DEVICES

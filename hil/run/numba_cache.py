@@ -11,11 +11,11 @@ ROOT = Path(__file__).resolve().parents[2]
 _KERNEL = re.compile(r"^\s*@(?:numba\.)?(?:njit\(.*cache=True|jit\b|jit_nogil\b)", re.MULTILINE)
 
 
-def uncached(package: str) -> list[Path]:
-    """The modules of this checkout's `package` that define cached kernels but have no cache index
+def uncached(package: str, root: Path = ROOT) -> list[Path]:
+    """The modules of `package` (in this checkout) that define cached kernels but have no cache index
     (numba's __pycache__/MODULE.KERNEL-LINE.pyXY.nbi) at least as new as their source."""
     out = []
-    for src in sorted((ROOT / package).rglob("*.py")):
+    for src in sorted((root / package).rglob("*.py")):
         if not _KERNEL.search(src.read_text(errors="replace")):
             continue
         newest = max((i.stat().st_mtime for i in (src.parent / "__pycache__").glob(f"{src.stem}.*.nbi")),
