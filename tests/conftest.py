@@ -3,10 +3,12 @@ run the code of this checkout, installed or not."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import socket
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TypeVar
@@ -14,6 +16,7 @@ from typing import TypeVar
 import pytest
 from hypothesis import settings
 
+from hil import rigfile
 from hil.child_env import checkout_env
 from hil.delivery.fair_slice import set_slice
 
@@ -44,6 +47,20 @@ def project_env(**extra: str) -> dict[str, str]:
 def lead_hil(*args: str) -> list[str]:
     """The argv of `lead-hil ARGS...` for subprocess."""
     return [sys.executable, "-m", "hil.cli", *args]
+
+
+@contextlib.contextmanager
+def laser_port_taken(folder: Path) -> Iterator[tuple[Path, int]]:
+    """A rig file (in `folder`) whose emulated laser listens on a fixed TCP port, and that port held by
+    another listener meanwhile (as a second rig's would be): (the file, the port)."""
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        env = folder / "rig.toml"
+        env.write_text(rigfile.DEFAULT_PATH.read_text().replace(
+            'transport = "usb"', f'transport = "ethernet"\ntcp_port = {port}'))
+        yield env, port
 
 
 def on_own_thread(fn: Callable[[], T]) -> T:

@@ -7,13 +7,12 @@ from __future__ import annotations
 
 import json
 import re
-import socket
 import tomllib
 from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, laser_port_taken
 from hil import rigfile
 from hil.ports.tcp import ListenError
 from hil.pytest_plugin import DEFAULT_ENV, any_port
@@ -174,13 +173,7 @@ def test_shards_split_the_matrix_into_disjoint_shares_that_cover_it(pytester: py
 
 
 def test_under_xdist_a_fixed_tcp_port_becomes_any_free_one(tmp_path: Path) -> None:
-    with socket.socket() as taken:  # another worker's laser, on the rig file's port
-        taken.bind(("127.0.0.1", 0))
-        taken.listen()
-        port = taken.getsockname()[1]
-        env = tmp_path / "rig.toml"
-        env.write_text(rigfile.DEFAULT_PATH.read_text().replace(
-            'transport = "usb"', f'transport = "ethernet"\ntcp_port = {port}'))
+    with laser_port_taken(tmp_path) as (env, port):  # held as another worker's laser would hold it
         spec = rigfile.load(env, out=tmp_path, core=False)
         with pytest.raises(ListenError, match="Address already in use"):
             Rig(spec, SCENARIOS["walk"], tmp_path, tmp_path / "a.mcap")

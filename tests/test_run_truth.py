@@ -9,14 +9,13 @@ import os
 import re
 import select
 import signal
-import socket
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
 
-from conftest import lead_hil, project_env
+from conftest import laser_port_taken, lead_hil, project_env
 from hil import rigfile
 from hil.run import exit_codes
 from hil.run.folder import clean_stale
@@ -223,13 +222,7 @@ def test_the_recording_is_never_silently_renamed_or_overwritten(tmp_path: Path) 
 
 def test_a_run_that_fails_before_recording_leaves_no_empty_file(tmp_path: Path) -> None:
     # the laser's TCP port is taken: the rig cannot be built (before: a traceback and a 302-byte file)
-    with socket.socket() as taken:
-        taken.bind(("127.0.0.1", 0))
-        taken.listen()
-        port = taken.getsockname()[1]
-        env = tmp_path / "rig.toml"
-        env.write_text(rigfile.DEFAULT_PATH.read_text().replace(
-            'transport = "usb"', f'transport = "ethernet"\ntcp_port = {port}'))
+    with laser_port_taken(tmp_path) as (env, _):
         done = subprocess.run(lead_hil("run", "walk", "--env", str(env), "--out", str(tmp_path)),
                               capture_output=True, text=True, timeout=120, env=project_env())
     assert done.returncode == exit_codes.USAGE, done.stderr
