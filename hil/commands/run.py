@@ -20,7 +20,7 @@ from hil.run import exit_codes
 from hil.run.metrics_table import summary
 from hil.run.outcome import fail
 from hil.run.output import OutputExists, claim
-from hil.run.scenario_run import run_scenario
+from hil.run.scenario_run import load_spec, run_scenario
 from hil.scenarios import SCENARIOS
 
 
@@ -48,10 +48,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scenario = SCENARIOS[args.scenario]
-    duration = scenario.duration if args.duration is None else args.duration
     try:
-        spec = rigfile.load(args.env, seed=args.seed, duration=duration, realtime=args.realtime,
-                            out=args.out, core=False if args.no_core else None)
+        spec = load_spec(scenario, args.env, seed=args.seed, duration=args.duration, realtime=args.realtime,
+                         out=args.out, core=False if args.no_core else None)
         mcap = claim(spec.out / f"{args.scenario}-seed{spec.seed}.mcap", args.force)
     except (ConfigError, OutputExists) as exc:
         fail("run", exc)

@@ -118,10 +118,9 @@ def hil_run(request: pytest.FixtureRequest, hil_spec: RigSpec,
     in hil.scenarios.SCENARIOS, or a Scenario) to `tmp_path/SCENARIO-seedN.mcap`; None takes the rig
     file's value (the duration: the scenario's, then the rig file's). A seed run again in one test is
     recorded to SCENARIO-seedN-2.mcap, -3, ..."""
-    from hil import rigfile
     from hil.run import exit_codes
     from hil.run.output import claim
-    from hil.run.scenario_run import run_scenario
+    from hil.run.scenario_run import load_spec, run_scenario
     from hil.scenarios import SCENARIOS
 
     runs = request.node.stash.setdefault(RUNS, [])
@@ -129,8 +128,8 @@ def hil_run(request: pytest.FixtureRequest, hil_spec: RigSpec,
     def run(scenario: str | Scenario, *, seed: int | None = None, duration: float | None = None,
             realtime: bool | None = None, core: bool | None = None) -> RunResult:
         s = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
-        spec = rigfile.load(hil_spec.file, seed=seed, realtime=realtime, core=core, out=tmp_path,
-                            duration=s.duration if duration is None else duration)
+        spec = load_spec(s, hil_spec.file, seed=seed, duration=duration, realtime=realtime, out=tmp_path,
+                         core=core)
         if os.environ.get("PYTEST_XDIST_WORKER"):
             spec = any_port(spec)
         again = sum(r.scenario == s.name and r.seed == spec.seed for r in runs)  # one seed run twice

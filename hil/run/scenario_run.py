@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from hil import rigfile
 from hil.core_config import core_env, write_core_config
 from hil.coreside.process import CoreProcess
 from hil.coreside.startup import StartUpError
@@ -53,6 +54,15 @@ class RunResult:
         problems = "".join(f"; {p}" for p in self.problems)
         return (f"<RunResult {self.scenario} seed {self.seed}: exit status {self.status}, {verdict}, "
                 f"{self.mcap}{problems}>")
+
+
+def load_spec(scenario: Scenario, env: str | Path, *, seed: int | None = None,
+              duration: float | None = None, realtime: bool | None = None, out: str | Path | None = None,
+              core: bool | None = None) -> RigSpec:
+    """The rig file `env` for a run of `scenario`, the given values overriding the file's; the duration:
+    the one given, else the scenario's own, else the rig file's."""
+    return rigfile.load(env, seed=seed, duration=scenario.duration if duration is None else duration,
+                        realtime=realtime, out=out, core=core)
 
 
 def _say(line: str) -> None:
