@@ -67,10 +67,16 @@ def test_on_a_terminal_one_line_is_redrawn_with_the_world_time_speed_and_eta(tmp
 
 
 @pytest.mark.slow
-def test_in_a_log_a_line_per_tenth_of_the_run(tmp_path: Path) -> None:
-    argv = lead_hil("run", "walk", "--no-core", "--duration", "3", "--out", str(tmp_path))
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=project_env())
+def test_in_a_log_a_line_per_tenth_of_the_run_counted_from_the_core_s_first_cycle(tmp_path: Path) -> None:
+    argv = lead_hil("run", "walk", "--duration", "3", "--out", str(tmp_path))
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=project_env())
     assert done.returncode == 0, done.stderr
-    shares = [int(m) for m in re.findall(r"^run: +(\d+)% \d+\.\d/3 s of world time", done.stdout, re.M)]
-    assert shares and shares[-1] == 100 and shares == sorted(set(shares)), done.stdout
-    assert "\r" not in done.stdout
+    out = done.stdout
+    assert out.index("core: starting up") < out.index("core: cycling from T_0") < out.index("run: ")
+    # from T_0, not from the core's start (the rig's origin moves there only after its start-up: the
+    # first line said 88 % of 3 s done, and a negative speed followed)
+    lines = re.findall(r"^run: +(\d+)% (\d+\.\d)/3 s of world time(?:, (-?\d+\.\d\d)x)?", out, re.M)
+    shares = [int(share) for share, _, _ in lines]
+    assert shares and shares[0] <= 50 and shares[-1] == 100 and shares == sorted(set(shares)), out
+    assert all(float(speed) > 0 for _, _, speed in lines if speed), out
+    assert "\r" not in out

@@ -122,8 +122,10 @@ class Progress:
         rig = self.rig
         assert rig is not None
         duration = rig.spec.duration
-        done = min(max(rig.world.t - rig.origin, 0.0), duration)
+        done = min(max(rig.world.t - self._origin(), 0.0), duration)
         samples = self._samples
+        if samples and done < samples[-1][1]:
+            samples.clear()  # the rig's origin moved under us (real time: set a moment after `cycling`)
         samples.append((now, done))
         while now - samples[0][0] > WINDOW:
             samples.popleft()
@@ -138,6 +140,14 @@ class Progress:
         elif share >= self._next_step - 1e-9:
             self._next_step = (int(share / STEP + 1e-9) + 1) * STEP
             self._line(f"run: {share:4.0%} {done:.1f}/{duration:g} s of world time{pace}")
+
+    def _origin(self) -> float:
+        """Where the run's duration counts from: in lockstep with a core its first cycle, T_0 (the rig
+        sets its `origin` only once its start-up has ended, a while after the core said `cycling`)."""
+        rig = self.rig
+        assert rig is not None
+        c = None if rig.telemetry is None or rig.gate is None else rig.telemetry.cycling()
+        return rig.origin if c is None else float(c["first"])
 
     def _draw(self, text: str) -> None:
         self.stream.write(f"\r{text}\x1b[K")
