@@ -16,7 +16,6 @@ from typing import TypeVar
 import pytest
 from hypothesis import settings
 
-from hil import rigfile
 from hil.child_env import checkout_env
 from hil.delivery.fair_slice import set_slice
 
@@ -53,6 +52,8 @@ def lead_hil(*args: str) -> list[str]:
 def laser_port_taken(folder: Path) -> Iterator[tuple[Path, int]]:
     """A rig file (in `folder`) whose emulated laser listens on a fixed TCP port, and that port held by
     another listener meanwhile (as a second rig's would be): (the file, the port)."""
+    from hil import rigfile  # here: it imports every device, which most tests never need
+
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
