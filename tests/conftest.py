@@ -3,10 +3,13 @@ run the code of this checkout, installed or not."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import socket
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TypeVar
 
@@ -17,6 +20,11 @@ from hil.child_env import checkout_env
 from hil.delivery.fair_slice import set_slice
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The project's own scenario tests use its pytest plugin as a user's would (hil_run); installed, pytest
+# has loaded it by its entry point, and a second load would be refused. In a checkout not (re)installed:
+PLUGIN = "hil.pytest_plugin"
+pytest_plugins = [] if any(ep.value == PLUGIN for ep in entry_points(group="pytest11")) else [PLUGIN]
 
 T = TypeVar("T")
 
@@ -38,6 +46,22 @@ def project_env(**extra: str) -> dict[str, str]:
 def lead_hil(*args: str) -> list[str]:
     """The argv of `lead-hil ARGS...` for subprocess."""
     return [sys.executable, "-m", "hil.cli", *args]
+
+
+@contextlib.contextmanager
+def laser_port_taken(folder: Path) -> Iterator[tuple[Path, int]]:
+    """A rig file (in `folder`) whose emulated laser listens on a fixed TCP port, and that port held by
+    another listener meanwhile (as a second rig's would be): (the file, the port)."""
+    from hil import rigfile  # here: it imports every device, which most tests never need
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        env = folder / "rig.toml"
+        env.write_text(rigfile.DEFAULT_PATH.read_text().replace(
+            'transport = "usb"', f'transport = "ethernet"\ntcp_port = {port}'))
+        yield env, port
 
 
 def on_own_thread(fn: Callable[[], T]) -> T:
