@@ -10,12 +10,15 @@ import numpy as np
 
 from core.description import RobotDescription
 from core.rotations import matrix_to_quat
+from firmware_emulators.kinect import MAX_RANGE, MIN_RANGE
 from hil.devices import DEVICES
 from hil.devices.base import Build
 from hil.recording.writer import Records
 from hil.rigfile import RigSpec
 from hil.truth_cache import TruthCache
+from pybullet_world import lab
 from pybullet_world.policy import UserPolicy
+from pybullet_world.traits import Traits
 from pybullet_world.world import World
 
 
@@ -32,7 +35,9 @@ class Stage(Protocol):
 class WorldStage:
     def __init__(self, desc: RobotDescription, spec: RigSpec, policy: UserPolicy) -> None:
         self.spec = spec
-        self.world = World(desc, floor=spec.floor, seed=spec.seed, policy=policy)
+        self.world = World(desc, floor=spec.floor, seed=spec.seed, policy=policy,
+                           traits=Traits.draw(spec.seed, desc.user))  # the seed's user
+        self._scene_recorded = False
         self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
 
     def warm_up(self) -> None:
@@ -51,8 +56,18 @@ class WorldStage:
             else:
                 device.build_real(b, d)
 
+    def scene(self) -> dict[str, Any]:
+        """/truth/scene: the fixed world the metrics and the report need, and who the user is."""
+        w = self.world
+        return {"room": list(lab.ROOM), "cylinders": [[c.x, c.y, c.radius] for c in w.lab.cylinders],
+                "landmarks": [[m.id, m.x, m.y] for m in w.lab.landmarks], "start": list(w.start),
+                "robot_radius": w.desc.base.diameter / 2, "user": w.traits.record()}
+
     def record_truth(self, t: float, truth: TruthCache, recorder: Records) -> None:
         w, rec = self.world, recorder
+        if not self._scene_recorded:
+            self._scene_recorded = True
+            rec.json("/truth/scene", t, self.scene())
         pose = truth.get("pose", w.pose)
         imu = truth.get("imu", w.imu)
         qr = matrix_to_quat([float(v) for v in np.asarray(pose.rotation).ravel()])
@@ -68,3 +83,7 @@ class WorldStage:
             "wheels": {side: {"angle": s.angle, "speed": s.speed, "torque": s.torque, "load": s.load}
                        for side, s in (("left", wheels.left), ("right", wheels.right))},
             "robot": {"x": pose.x, "y": pose.y, "yaw": pose.yaw}})
+        user = truth.get("user", lambda: w.user_truth(MIN_RANGE, MAX_RANGE))
+        rec.json("/truth/user", t, {
+            "x": user.x, "y": user.y, "heading": user.heading, "speed": user.speed, "distance": user.distance,
+            "in_view": user.in_view, "grip": user.grip, "torso": [float(v) for v in user.torso]})

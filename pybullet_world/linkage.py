@@ -67,6 +67,12 @@ def _segment(a: float, d: float) -> tuple[float, list[urdf.Shape], urdf.Vec3]:
     return mass + ENCODER_MASS, [tube], (a / 2 * share, 0.0, d / 2 * share)
 
 
+def reach(linkage: Linkage) -> float:
+    """The handle's farthest distance from the base (m): every row's a and d laid end to end."""
+    rows = [*linkage.joints, linkage.imu]
+    return float(sum(abs(r.a) + abs(r.d) for r in rows))
+
+
 def add_to(b: urdf.Builder, linkage: Linkage, parent: str, mount_xyz: urdf.Vec3) -> None:
     """Links and joints of the linkage, its base fixed to `parent` at `mount_xyz` (axes aligned)."""
     # The base link has no shape: its origin is the Kinect's pinhole, from where the depth rays start.

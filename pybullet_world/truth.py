@@ -90,3 +90,18 @@ class SkeletonTruth:
     torso: Vec
     left_hand: Vec
     right_hand: Vec
+
+
+@dataclass(frozen=True)
+class UserTruth:
+    """The user as the metrics see them: pelvis (world), eq. 21 on the true joints, the Kinect's view."""
+
+    t: float
+    x: float
+    y: float
+    heading: float
+    speed: float
+    distance: float  # m: eq. 21's O_D on the true shoulders and torso, in the lead's base frame
+    in_view: bool  # both shoulders and the torso inside the Kinect's field of view and range
+    grip: bool
+    torso: Vec  # world

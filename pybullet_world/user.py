@@ -9,6 +9,7 @@ holds. The body collides with nothing (it would only push the robot about unphys
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -16,10 +17,10 @@ import numpy as np
 import pybullet as p
 from numpy.typing import NDArray
 
-from pybullet_world import urdf
+from pybullet_world import urdf, walking
 from pybullet_world.policy import UserCommand, UserObservation, UserPolicy
 from pybullet_world.rotations import clamp, cross, matrix, norm, quat, ry, rz
-from pybullet_world.spec import User as UserSpec
+from pybullet_world.traits import STANDARD_HEIGHT, Traits
 from pybullet_world.truth import SkeletonTruth
 
 Vec = NDArray[np.float64]
@@ -27,7 +28,7 @@ Vec = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Dimensions:
-    """An adult of about 1.75 m; the arms come from the description (L_UA, L_LA)."""
+    """An adult of about 1.75 m; the arms come from the description (L_UA, L_LA). `of` scales it."""
 
     upper_arm: float
     lower_arm: float
@@ -52,6 +53,18 @@ class Dimensions:
     def leg(self) -> float:
         return self.thigh + self.shin
 
+    @classmethod
+    def of(cls, traits: Traits) -> Dimensions:
+        """A user of `traits.height`: every length but the arms in proportion; the neutral grip in the
+        same direction at eq. 18's distance for the user's own arms."""
+        base = cls(traits.upper_arm, traits.lower_arm)
+        k = traits.height / STANDARD_HEIGHT
+        grip = traits.trim_speed / math.hypot(base.grip_forward, base.grip_down)
+        scaled = ("thigh", "shin", "foot", "hip_half_width", "waist", "torso", "shoulder_half_width", "neck",
+                  "head_radius", "torso_joint", "arm_radius", "leg_radius", "hip_shift")
+        return dataclasses.replace(base, **{f: k * getattr(base, f) for f in scaled},
+                                   grip_forward=grip * base.grip_forward, grip_down=grip * base.grip_down)
+
 
 def arm_ik(shoulder: Vec, target: Vec, l1: float, l2: float, elbow_hint: Vec) -> tuple[Vec, Vec]:
     """Elbow and reached hand for a two-link arm; the elbow bends towards `elbow_hint`.
@@ -67,6 +80,8 @@ def arm_ik(shoulder: Vec, target: Vec, l1: float, l2: float, elbow_hint: Vec) ->
     perp /= max(norm(perp), 1e-9)
     return shoulder + a * u + h * perp, shoulder + d * u
 
+
+STANDING = 0.02  # m/s: a robot slower than this stands, as far as the user can tell
 
 SEGMENTS = ("pelvis", "torso", "head", "right_upper_arm", "right_forearm", "right_hand", "left_upper_arm",
             "left_forearm", "left_hand", "right_thigh", "right_shin", "right_foot", "left_thigh", "left_shin",
@@ -127,28 +142,32 @@ class Gait:
 
 
 class Person:
-    """The user: walks behind the lead (following it), steers with the right hand, holds the handle."""
+    """The user: walks behind the lead at their own pace (pybullet_world.walking), steers with the right
+    hand, holds the handle, and lets go when the handle is farther than the arm reaches."""
 
-    def __init__(self, client: int, spec: UserSpec, policy: UserPolicy, x: float, y: float, heading: float,
-                 follow_distance: float = 0.75, max_speed: float = 1.6, max_accel: float = 1.5,
-                 max_turn_rate: float = 2.0, gait: Gait | None = None, hand_speed: float = 0.5,
-                 bend_rate: float = 1.0) -> None:
-        if spec.handedness != "right":
+    def __init__(self, client: int, traits: Traits, policy: UserPolicy, x: float, y: float, heading: float,
+                 reach: float, max_turn_rate: float = 2.0, gait: Gait | None = None,
+                 hand_speed: float = 0.5, bend_rate: float = 1.0) -> None:
+        """`reach`: how far from the lead base the handle can be (m, the linkage stretched)."""
+        if traits.handedness != "right":
             raise ValueError("the user model grips with the right hand (the paper's right-hander)")
         self.client = client
-        self.dim = Dimensions(spec.upper_arm, spec.lower_arm)
+        self.traits = traits
+        self.dim = Dimensions.of(traits)
+        self.walk = traits.walk()
         self.policy = policy
         self.gait = gait or Gait()
-        self.follow_distance, self.max_speed = follow_distance, max_speed
-        self.max_accel, self.max_turn_rate = max_accel, max_turn_rate
+        self.reach, self.max_turn_rate = reach, max_turn_rate
         self.hand_speed, self.bend_rate = hand_speed, bend_rate
-        self._last_target: Vec | None = None
         self.position = np.array([x, y], dtype=float)
         self.velocity = np.zeros(2)
         self.heading = heading
         self.phase = 0.0
         self.steps = 0
         self.command = UserCommand()
+        self.let_go = False  # the handle was out of the arm's reach: the user lost it (for good)
+        self.waited = 0.0  # s the robot has stood still
+        self._base: Vec | None = None  # the lead base (world), where the handle's reach is measured from
         self.shapes = segment_shapes(self.dim)
         # One static body per segment, placed by forward kinematics: no dynamics to integrate (a simulated
         # 15-link person doubled the physics step); the chain's joint frames live in `pose`.
@@ -165,25 +184,21 @@ class Person:
 
     # -- motion -----------------------------------------------------------------------------------------
     def update(self, t: float, dt: float, lead_base: Vec, robot_heading: float, robot_speed: float) -> None:
-        """Advance the user to time t: policy, following the lead base, gait, pose."""
+        """Advance the user to time t: policy, walking behind the lead base, gait, pose."""
         obs = UserObservation(t, self.position.copy(), self.heading, norm(self.velocity),
                               lead_base[:2].copy(), robot_heading, robot_speed)
-        self.command = self._limit(self.policy.command(obs), dt)
-        behind = np.array([math.cos(robot_heading), math.sin(robot_heading)])
-        target = lead_base[:2] - self.follow_distance * behind
-        # The user feels the lead's pull: walks with it (its velocity) and closes any gap in about 0.5 s.
-        lead_velocity = (target - self._last_target) / dt if self._last_target is not None else np.zeros(2)
-        self._last_target = target
-        want = lead_velocity + 2.0 * (target - self.position)
-        n = norm(want)
-        if n > self.max_speed:
-            want *= self.max_speed / n
-        dv = want - self.velocity
-        n = norm(dv)
-        if n > self.max_accel * dt:
-            dv *= self.max_accel * dt / n
-        self.velocity += dv
-        self.position += self.velocity * dt
+        want = self.policy.command(obs)
+        self.command = self._limit(want if not self.let_go else dataclasses.replace(want, grip=False), dt)
+        self._base = np.asarray(lead_base, dtype=float)
+        if self.let_go:  # nothing leads them now: they stop
+            slow = min(1.0, self.walk.max_accel * dt / max(norm(self.velocity), 1e-9))
+            self.velocity = self.velocity * (1.0 - slow)
+            self.position = self.position + self.velocity * dt
+        else:
+            pace = max(0.0, robot_speed) if self.command.pace is None else self.command.pace
+            self.waited = self.waited + dt if abs(robot_speed) < STANDING else 0.0
+            self.position, self.velocity = walking.step(self.walk, self.position, self.velocity,
+                                                        self._base[:2], robot_heading, pace, dt, self.waited)
         to_lead = lead_base[:2] - self.position
         turn = math.remainder(math.atan2(to_lead[1], to_lead[0]) - self.heading, 2 * math.pi)
         self.heading += clamp(turn, -self.max_turn_rate * dt, self.max_turn_rate * dt)
@@ -197,10 +212,10 @@ class Person:
     def _limit(self, want: UserCommand, dt: float) -> UserCommand:
         """A hand moves at most `hand_speed`, the waist bends at most `bend_rate`: no jumps."""
         now, h, b = self.command, self.hand_speed * dt, self.bend_rate * dt
-        return UserCommand(now.hand_forward + clamp(want.hand_forward - now.hand_forward, -h, h),
-                           now.hand_left + clamp(want.hand_left - now.hand_left, -h, h),
-                           now.waist_bend + clamp(want.waist_bend - now.waist_bend, -b, b),
-                           want.grip)
+        return dataclasses.replace(
+            want, hand_forward=now.hand_forward + clamp(want.hand_forward - now.hand_forward, -h, h),
+            hand_left=now.hand_left + clamp(want.hand_left - now.hand_left, -h, h),
+            waist_bend=now.waist_bend + clamp(want.waist_bend - now.waist_bend, -b, b))
 
     def _trunk(self) -> None:
         """Every step: pelvis, torso, head and the gripping arm (its hand holds the handle)."""
@@ -228,11 +243,26 @@ class Person:
                    + heading @ np.array([0.0, -dim.shoulder_half_width, dim.torso]))
         reach = np.array([dim.grip_forward + c.hand_forward, c.hand_left, -dim.grip_down])
         target = upright + heading @ reach
+        if self._base is not None and not self.let_go:
+            target = self._on_the_handle(target, shoulder["right"])
         elbow_hint = heading @ np.array([-0.3, -0.5, -1.0])  # elbow down, out and back
         elbow, hand = arm_ik(shoulder["right"], target, dim.upper_arm, dim.lower_arm, elbow_hint)
         self.hand = hand
         self.pose, self._swing, self._shoulders, self._elbow = pose, swing, shoulder, elbow
         self._posed = False
+
+    def _on_the_handle(self, target: Vec, shoulder: Vec) -> Vec:
+        """Where the hand is while it holds the handle: where the user means it, unless the linkage
+        cannot stretch that far, then drawn towards the lead base onto the linkage's reach (the arm
+        extends: the pull felt). Beyond the arm's own length the user lets go."""
+        assert self._base is not None
+        off = target - self._base
+        n = norm(off)
+        if n > self.reach:
+            target = self._base + off * (self.reach / n)
+        if norm(target - shoulder) > self.dim.upper_arm + self.dim.lower_arm:
+            self.let_go = True
+        return target
 
     def pose_body(self) -> None:
         """On demand (rendering, skeleton): the free arm and the legs, then every segment body is placed."""

@@ -22,6 +22,7 @@ from pybullet_world.raycast import Intrinsics, Scene, planar_directions
 from pybullet_world.robot import Robot
 from pybullet_world.scene import WorldScene
 from pybullet_world.spec import Description
+from pybullet_world.traits import Traits
 from pybullet_world.truth import (
     DepthTruth,
     ImuTruth,
@@ -29,6 +30,7 @@ from pybullet_world.truth import (
     LaserTruth,
     PoseTruth,
     SkeletonTruth,
+    UserTruth,
     Vec,
     WheelsTruth,
 )
@@ -41,27 +43,33 @@ SOLVER_ITERATIONS = 20  # enough for the grip and the contacts (pybullet's 50 co
 # 2 cm (changeConstraint's own erp is not used by the solver), at 0.8 by 1 mm.
 GRIP_ERP = 0.8
 START = (1.0, 1.5, math.pi / 2)  # the track's first corner (sec. 4.2), facing +y
+# share of the linkage's stretched length the handle is taken to reach: its joint limits and the
+# singular straight pose keep it from the whole sphere (at 0.95 the stretched linkage dragged the robot)
+HANDLE_REACH = 0.85
 
 
 class World:
     def __init__(self, desc: Description, *, floor: str = "flat", seed: int = 0,
                  policy: UserPolicy | None = None, start: tuple[float, float, float] = START,
-                 dt: float = 1.0 / PHYSICS_HZ, follow_distance: float = 0.75) -> None:
-        self.desc, self.dt, self.t, self.seed = desc, dt, 0.0, seed
+                 dt: float = 1.0 / PHYSICS_HZ, traits: Traits | None = None) -> None:
+        """`traits`: who the user is (default: the description's user, pybullet_world.traits)."""
+        self.desc, self.dt, self.t, self.seed, self.start = desc, dt, 0.0, seed, start
         self.client = p.connect(p.DIRECT)
         c = self.client
         p.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=c)
         p.setPhysicsEngineParameter(fixedTimeStep=dt, numSolverIterations=SOLVER_ITERATIONS, erp=GRIP_ERP,
                                     deterministicOverlappingPairs=1, physicsClientId=c)
+        self.traits = traits or Traits.standard(desc.user)
+        gap = self.traits.prefer  # the user starts where they like to walk
         x, y, yaw = start
-        behind = (x - (follow_distance + 0.3) * math.cos(yaw), y - (follow_distance + 0.3) * math.sin(yaw))
+        behind = (x - (gap + 0.3) * math.cos(yaw), y - (gap + 0.3) * math.sin(yaw))
         self.lab = lab_mod.build(c, floor, seed, clear=[(x, y, 0.5), (*behind, 0.4)])
         self.robot = Robot(c, desc, x, y, yaw)
         base, _ = self.base_frame()
         heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        ux, uy = base[:2] - follow_distance * heading[:2]
-        self.user = Person(c, desc.user, policy or ScriptedPolicy([]), ux, uy, yaw,
-                           follow_distance=follow_distance)
+        ux, uy = base[:2] - gap * heading[:2]
+        self.user = Person(c, self.traits, policy or ScriptedPolicy([]), ux, uy, yaw,
+                           reach=HANDLE_REACH * linkage.reach(desc.linkage))
         self.user.ignore_contacts(self.robot.body)
         self._reach_for_the_hand()
         self.grip = Grip(c, self.robot.body, self.robot.lead.imu)
@@ -200,6 +208,27 @@ class World:
         world = self.user.skeleton(self.t)
         joints = [f.name for f in dataclasses.fields(SkeletonTruth) if f.name != "t"]
         return SkeletonTruth(self.t, *self.to_base(np.array([getattr(world, n) for n in joints])))
+
+    def in_view(self, world_points: Vec, near: float, far: float) -> bool:
+        """Whether every point is inside the Kinect's picture (58.5 x 45.6 deg) with its depth along the
+        optical axis in [near, far] (m)."""
+        origin, rot = self.camera()
+        cam = (np.asarray(world_points, dtype=float).reshape(-1, 3) - origin) @ rot
+        k = Intrinsics.kinect_v1()
+        x, y, z = cam[:, 0], cam[:, 1], cam[:, 2]
+        inside = ((z >= near) & (z <= far) & (np.abs(x) <= z * k.cx / k.fx)
+                  & (np.abs(y) <= z * k.cy / k.fy))
+        return bool(np.all(inside))
+
+    def user_truth(self, near: float, far: float) -> UserTruth:
+        """The user now; `near`, `far`: the Kinect's depth range (m)."""
+        world = self.user.skeleton(self.t)
+        joints = np.array([world.left_shoulder, world.right_shoulder, world.torso])
+        in_base = self.to_base(joints)
+        u = self.user
+        return UserTruth(self.t, float(u.position[0]), float(u.position[1]), u.heading,
+                         float(np.linalg.norm(u.velocity)), float(np.linalg.norm(in_base.sum(axis=0))) / 3.0,
+                         self.in_view(joints, near, far), bool(u.command.grip), world.torso)
 
     def handle_error(self) -> float:
         """Distance from the gripping hand to the grip point on the handle (m)."""
