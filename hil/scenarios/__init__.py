@@ -5,4 +5,5 @@ from __future__ import annotations
 from hil.rig import Scenario
 from hil.scenarios import paper_test_1, paper_test_3, walk
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (walk.SCENARIO, paper_test_1.SCENARIO, paper_test_3.SCENARIO)}
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (walk.SCENARIO, paper_test_1.SCENARIO,
+                                                      paper_test_3.SCENARIO)}
