@@ -82,7 +82,8 @@ ROWS = {
     "hil.devices": LOWER | {"hil.faults", "hil.truth_cache", "hil.stream_hosts", "hil.openni2_folder"},
     "hil.coreside": {"hil.canbus", "hil.recording", "hil.devices"},
     # above the rig: a run (hil.run.scenario_run: the rig, its core, its verdict), how it ends, told
-    "hil.run": {"hil.recording", "hil.rig", "hil.rigfile", "hil.core_config", "hil.coreside", "hil.devices"},
+    "hil.run": {"hil.recording", "hil.rig", "hil.rigfile", "hil.core_config", "hil.coreside", "hil.devices",
+                "hil.faults", "hil.fault_kinds"},
     "hil.report": {"hil.recording", "hil.scenarios"},  # a recording drawn, its scenario's verdict
 }
 IMPORTED_ONLY_BY = {"hil.report": "hil.commands"}  # a part that only the commands (and itself) import

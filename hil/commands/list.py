@@ -1,5 +1,7 @@
 """`lead-hil list`: the scenarios `lead-hil run` knows and the rig's devices, one line each (the first
-sentence of its module's docstring), each device as the rig file has it (emulated or real)."""
+sentence of its module's docstring), each device as the rig file has it (emulated or real), and every
+kind of fault a run can be given (`--fault KIND@START[+DURATION][:KEY=VALUE,...]`, a rig file's
+[[faults]])."""
 
 from __future__ import annotations
 
@@ -9,6 +11,7 @@ from typing import Any
 
 from hil import arguments, rigfile
 from hil.devices import DEVICES
+from hil.fault_kinds import KINDS
 from hil.scenarios import SCENARIOS
 
 WIDTH = 96  # characters of a description shown
@@ -41,4 +44,13 @@ def run(args: argparse.Namespace) -> int:
     for name, device in DEVICES.items():
         how = "emulated" if spec.devices[name].emulated else "real"
         print(f"  {name.ljust(width)}  {how:8}  {first_sentence(type(device))}")
+    print("faults (--fault KIND@START[+DURATION][:target=NAME,KEY=VALUE,...]; START: s from the "
+          "scenario's start):")
+    width = max(len(n) for n in KINDS)
+    for name, kind in KINDS.items():
+        params = " ".join(f"{p.name}={p.default:g}" if isinstance(p.default, float)
+                          else f"{p.name}={p.default}" for p in kind.params)
+        lasts = "+DURATION" if kind.needs_duration else "event"
+        print(f"  {name.ljust(width)}  {lasts:9}  {kind.help}; on {'|'.join(kind.targets)}"
+              + (f" [{params}]" if params else ""))
     return 0

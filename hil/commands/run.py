@@ -37,6 +37,9 @@ def register(sub: Any) -> None:
                    help="rig file (TOML; default: all emulated, hil/data/rig.toml)")
     p.add_argument("--out", type=arguments.out_dir, default=None,
                    help="directory for the recording, DIR/SCENARIO-seedN.mcap (default: the rig file's)")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND@START[+DURATION][:KEY=VALUE,...]",
+                   help="a fault, START s from the scenario's start (repeatable; `lead-hil list` names "
+                        "the kinds; after the rig file's [[faults]])")
     p.add_argument("--force", action="store_true", help="overwrite the recording if it exists")
     p.add_argument("--no-core", action="store_true",
                    help="do not start the core: a scripted master drives the drives")
@@ -50,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = SCENARIOS[args.scenario]
     try:
         spec = load_spec(scenario, args.env, seed=args.seed, duration=args.duration, realtime=args.realtime,
-                         out=args.out, core=False if args.no_core else None)
+                         out=args.out, core=False if args.no_core else None, faults=args.fault)
         mcap = claim(spec.out / f"{args.scenario}-seed{spec.seed}.mcap", args.force)
     except (ConfigError, OutputExists) as exc:
         fail("run", exc)

@@ -25,7 +25,7 @@ import os
 import re
 import signal
 import sys
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -114,10 +114,11 @@ def hil_spec(pytestconfig: pytest.Config) -> RigSpec:
 @pytest.fixture
 def hil_run(request: pytest.FixtureRequest, hil_spec: RigSpec,
             tmp_path: Path) -> Callable[..., RunResult]:
-    """`hil_run(scenario, *, seed=None, duration=None, realtime=None, core=None)`: run a scenario (a name
-    in hil.scenarios.SCENARIOS, or a Scenario) to `tmp_path/SCENARIO-seedN.mcap`; None takes the rig
-    file's value (the duration: the scenario's, then the rig file's). A seed run again in one test is
-    recorded to SCENARIO-seedN-2.mcap, -3, ..."""
+    """`hil_run(scenario, *, seed=None, duration=None, realtime=None, core=None, faults=())`: run a
+    scenario (a name in hil.scenarios.SCENARIOS, or a Scenario) to `tmp_path/SCENARIO-seedN.mcap`; None
+    takes the rig file's value (the duration: the scenario's, then the rig file's); `faults`: each
+    KIND@START[+DURATION][:KEY=VALUE,...], as `lead-hil run --fault` takes them. A seed run again in one
+    test is recorded to SCENARIO-seedN-2.mcap, -3, ..."""
     from hil.run import exit_codes
     from hil.run.output import claim
     from hil.run.scenario_run import load_spec, run_scenario
@@ -126,10 +127,10 @@ def hil_run(request: pytest.FixtureRequest, hil_spec: RigSpec,
     runs = request.node.stash.setdefault(RUNS, [])
 
     def run(scenario: str | Scenario, *, seed: int | None = None, duration: float | None = None,
-            realtime: bool | None = None, core: bool | None = None) -> RunResult:
+            realtime: bool | None = None, core: bool | None = None, faults: Sequence[str] = ()) -> RunResult:
         s = SCENARIOS[scenario] if isinstance(scenario, str) else scenario
         spec = load_spec(s, hil_spec.file, seed=seed, duration=duration, realtime=realtime, out=tmp_path,
-                         core=core)
+                         core=core, faults=faults)
         if os.environ.get("PYTEST_XDIST_WORKER"):
             spec = any_port(spec)
         again = sum(r.scenario == s.name and r.seed == spec.seed for r in runs)  # one seed run twice

@@ -9,7 +9,7 @@ nothing was recorded) and no temporary folder. A verdict that fails makes the st
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -19,6 +19,8 @@ from hil.core_config import core_env, write_core_config
 from hil.coreside.process import CoreProcess
 from hil.coreside.startup import StartUpError
 from hil.devices import start_streams
+from hil.fault_kinds import KINDS as FAULT_KINDS
+from hil.faults.fault import parse as parse_fault
 from hil.peer_died import how_it_ended
 from hil.rig import Rig, RunReport, Scenario
 from hil.rigfile import RigSpec
@@ -58,11 +60,13 @@ class RunResult:
 
 def load_spec(scenario: Scenario, env: str | Path, *, seed: int | None = None,
               duration: float | None = None, realtime: bool | None = None, out: str | Path | None = None,
-              core: bool | None = None) -> RigSpec:
+              core: bool | None = None, faults: Sequence[str] = ()) -> RigSpec:
     """The rig file `env` for a run of `scenario`, the given values overriding the file's; the duration:
-    the one given, else the scenario's own, else the rig file's."""
+    the one given, else the scenario's own, else the rig file's. `faults`: KIND@START[+DURATION][:...]
+    each (hil.faults.fault), after the rig file's; a bad one raises ConfigError naming it."""
     return rigfile.load(env, seed=seed, duration=scenario.duration if duration is None else duration,
-                        realtime=realtime, out=out, core=core)
+                        realtime=realtime, out=out, core=core,
+                        faults=tuple(parse_fault(f, FAULT_KINDS) for f in faults))
 
 
 def _say(line: str) -> None:

@@ -1,4 +1,5 @@
-"""Scenario `paper-test-3` (sec. 4.2, Figures 14-15): the robot leads the user twice round (1, 1.5) ->
+"""Scenario `paper-test-3`: the robot leads the user twice round the paper's third test's track (its
+Figures 14-15), (1, 1.5) ->
 (1, 4.5) -> (4, 4.5) -> (4, 1.5) and back to the start, past the four cylinders; the user steers with
 the hand towards each corner in turn (O_T) and sets the pace through the lead (O_S: hand forward),
 the first lap within 120 s, the second within 80 s. The core runs in lead mode (eq. 22-23 with VFH+).
