@@ -44,7 +44,7 @@ def full(scenarios: tuple[str, ...] = ("walk",), seeds: tuple[int, ...] = (0, 1)
 
 # one of each way the core must react: a lost sensor stream, the user lost, a drive lost, a drive's fault
 SLICE = ("serial.unplug@3+1:target=mti", "kinect.unplug@3+1:target=kinect", "can.busoff@3+1:target=left",
-         "drive.emcy@3:target=right,code=following_error")
+         "drive.emcy@3:target=right,code=over_current")
 
 
 def ci_slice() -> list[Cell]:

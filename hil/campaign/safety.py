@@ -8,6 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from core import description
+from core.app import NEEDED_FOR_MOTION
+from core.timebase import MASTER
+from hil.devices import DEVICES
 from hil.scenarios.reactions import Reaction
 
 CYCLE = 0.02  # s, one control cycle (50 Hz)
@@ -26,35 +29,41 @@ class Safe:
 
 
 TOLERATED = Safe((), why="the core goes on with what it still gets; no motion it cannot see")
-IMU_LOST = Safe(("stream_lost:imu",), STREAM_LOST, why="no hand estimate without the IMU's rates")
 KINECT_LOST = Safe(("no_skeleton", "stream_lost:kinect"), SKELETON_GONE, why="no user: no distance")
-LASER_LOST = Safe(("stream_lost:laser",), STREAM_LOST, why="blind to obstacles")
-MASTER_LOST = Safe(("stream_lost:encoders", "drives_not_enabled", "stalled"), 0.1,
-                   why="no time base: no cycle; the drives must stop by themselves")
+MASTER_LOST = Safe(("drives_not_enabled",), 0.1 + 2 * CYCLE,
+                   why="no time base, no cycle, no command: the drives' SYNC watchdog stops them")
 DRIVE_LOST = Safe(("drives_not_enabled",), HEARTBEAT_LOST, latched=True,
                   why="a drive that cannot be heard cannot be trusted: both quick-stopped")
 DRIVE_FAULT = Safe(("drives_not_enabled",), 2 * CYCLE, latched=True, why="a drive's own fault")
 
-# (kind, target) first, then the kind alone
-SAFE: dict[tuple[str, str | None], Safe] = {
-    ("serial.unplug", "mti"): IMU_LOST, ("serial.baud", "mti"): IMU_LOST, ("mti.reset", None): IMU_LOST,
-    ("serial.unplug", "laser"): LASER_LOST, ("serial.baud", "laser"): LASER_LOST,
-    ("serial.unplug", "encoders"): MASTER_LOST, ("serial.baud", "encoders"): MASTER_LOST,
-    ("encoders.reset", None): MASTER_LOST,
-    ("serial.unplug", "stargazer"): TOLERATED, ("serial.baud", "stargazer"): TOLERATED,
-    ("kinect.unplug", None): KINECT_LOST,
-    ("can.drop", None): MASTER_LOST, ("can.corrupt", None): MASTER_LOST,
-    ("can.busoff", None): DRIVE_LOST, ("drive.heartbeat", None): DRIVE_LOST,
-    ("drive.emcy", None): DRIVE_FAULT,
-    **{(k, None): TOLERATED for k in (
+LINE_LOST = ("serial.unplug", "serial.baud", "mti.reset", "encoders.reset")  # its stream stops
+
+
+def stream_lost(device: str) -> Safe:
+    """The device's stream stops: the master's stops the cycles; one the core needs to move (core.app's
+    NEEDED_FOR_MOTION) is a hold once it is declared lost; any other is tolerated."""
+    stream = DEVICES[device].stream
+    if stream == MASTER:
+        return MASTER_LOST
+    if stream in NEEDED_FOR_MOTION:
+        return Safe((f"stream_lost:{stream}",), STREAM_LOST, why=f"the core cannot move without its {stream}")
+    return TOLERATED
+
+
+# by kind (those that stop a stream: by the device's stream, stream_lost)
+SAFE: dict[str, Safe] = {
+    "kinect.unplug": KINECT_LOST,
+    "can.drop": MASTER_LOST, "can.corrupt": MASTER_LOST, "can.busoff": DRIVE_LOST,
+    "drive.heartbeat": DRIVE_LOST, "drive.emcy": DRIVE_FAULT,
+    **dict.fromkeys((
         "serial.noise", "serial.loss", "serial.drop", "serial.corrupt", "mti.bias", "mti.saturate",
         "encoders.stuck", "encoders.glitch", "laser.noecho", "stargazer.deadzone", "stargazer.misread",
-        "kinect.drop", "can.delay")},
+        "kinect.drop", "can.delay"), TOLERATED),
 }
 
 
 def safe(kind: str, target: str) -> Safe:
-    found = SAFE.get((kind, target)) or SAFE.get((kind, None))
+    found = stream_lost(target) if kind in LINE_LOST else SAFE.get(kind)
     if found is None:
         raise KeyError(f"no safe reaction is defined for {kind} on {target} (docs/safety.md)")
     return found

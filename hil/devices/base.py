@@ -100,6 +100,7 @@ class Device(ABC):
     name: ClassVar[str]
     seed_offset: ClassVar[int] = 0
     core_model: ClassVar[str] = ""  # a serial device's model, as the core's schema names it
+    stream: ClassVar[str] = ""  # the core's name for its samples' stream (core.app), "" if it has none
     serial_line: ClassVar[bool] = True  # its emulated link is a serial line (the serial.* faults' target)
     fault_kinds: ClassVar[tuple[FaultKind, ...]] = ()  # its own faults (NAME.what), acted by its build
 

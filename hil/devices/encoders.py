@@ -53,6 +53,7 @@ class JointFaults:
 
 class Encoders(Device):
     name = NAME
+    stream = NAME
     seed_offset = 1
     core_model = "mae2-board-v1"
     fault_kinds = FAULT_KINDS

@@ -98,6 +98,7 @@ def kinect_chunks(requests: list[Chunk], depth: list[tuple[float, NDArray[np.uin
 
 class Kinect(Device):
     name = NAME
+    stream = NAME
     seed_offset = 4
     serial_line = False  # a Unix socket of depth frames (its faults are its own)
     fault_kinds = (

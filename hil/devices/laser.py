@@ -78,6 +78,7 @@ def no_echo(ranges: np.ndarray, f: Fault) -> np.ndarray:
 
 class Laser(Device):
     name = NAME
+    stream = NAME
     seed_offset = 2
     core_model = "utm-30lx"
     fault_kinds = (FaultKind("laser.noecho", "no echo between two bearings (deg): glass, a black surface",

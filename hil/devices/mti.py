@@ -56,6 +56,7 @@ def faulty(t: MtiTruth, f: Fault) -> MtiTruth:
 
 class Mti(Device):
     name = NAME
+    stream = "imu"
     seed_offset = 0
     fault_kinds = FAULT_KINDS
 

@@ -44,6 +44,7 @@ class CameraFaults:
 
 class Stargazer(Device):
     name = NAME
+    stream = NAME
     seed_offset = 3
     core_model = "hld1"
     fault_kinds = (
