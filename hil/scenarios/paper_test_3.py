@@ -14,6 +14,7 @@ from __future__ import annotations
 from core import description
 from hil.rig import Scenario
 from hil.rigfile import RigSpec
+from hil.scenarios import evaluations
 from pybullet_world.policy import GoalSeekingPolicy, ScriptedPolicy, UserPolicy
 from pybullet_world.traits import Traits
 
@@ -53,4 +54,4 @@ def drive_command(t: float) -> tuple[float, float]:
 
 
 SCENARIO = Scenario("paper-test-3", policy, drive_command, start_press=0.5, mode="lead",
-                    waypoints=WAYPOINTS, laps=LAPS, duration=200.0)
+                    waypoints=WAYPOINTS, laps=LAPS, duration=200.0, evaluate=evaluations.paper_test_3)
