@@ -171,7 +171,7 @@ class Rig:
 
     def _actor(self, f: Fault) -> Actor:
         """Who acts a fault on this rig: a device emulated here (its line, its bus, its emulator)."""
-        actor = self.actors.get((f.kind.partition(".")[0], f.target))
+        actor = self.actors.get((f.kind, f.target)) or self.actors.get((f.kind.partition(".")[0], f.target))
         if actor is None:
             raise ConfigError(self.spec.file, f"faults: {f.text()}",
                               f"nothing on this rig acts on {f.target!r} (a real device, or not emulated)")

@@ -16,6 +16,7 @@ from hil.devices.base import Build
 from hil.recording.writer import Records
 from hil.rigfile import RigSpec
 from hil.truth_cache import TruthCache
+from hil.world_faults import OCCLUDED, USER, Occluder, UserFaults
 from pybullet_world import lab
 from pybullet_world.policy import UserPolicy
 from pybullet_world.traits import Traits
@@ -35,7 +36,8 @@ class Stage(Protocol):
 class WorldStage:
     def __init__(self, desc: RobotDescription, spec: RigSpec, policy: UserPolicy) -> None:
         self.spec = spec
-        self.world = World(desc, floor=spec.floor, seed=spec.seed, policy=policy,
+        self.user = UserFaults(policy)  # the user's intent, with the grip faults in force
+        self.world = World(desc, floor=spec.floor, seed=spec.seed, policy=self.user,
                            traits=Traits.draw(spec.seed, desc.user))  # the seed's user
         self._scene_recorded = False
         self.world.scene()  # built now (and numba's kernels loaded), not inside the first step
@@ -49,6 +51,7 @@ class WorldStage:
             device.warm_up(self.world)
 
     def build(self, b: Build) -> None:
+        b.actors |= {("grip", USER): self.user, ("kinect.occlusion", OCCLUDED): Occluder(self.world)}
         for name, device in DEVICES.items():
             d = self.spec.devices[name]
             if d.emulated:

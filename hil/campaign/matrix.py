@@ -4,6 +4,7 @@ scenario, for each seed; `slice` is the part CI runs."""
 from __future__ import annotations
 
 import itertools
+import re
 from dataclasses import dataclass
 
 from hil.fault_kinds import KINDS, SERIAL_LINES
@@ -23,8 +24,8 @@ class Cell:
 
     @property
     def name(self) -> str:
-        target = self.fault.rpartition("target=")[2].split(",")[0]
-        return f"{self.scenario}-seed{self.seed}-{self.fault.split('@')[0]}-{target}"
+        """Its folder's name: the scenario, the seed and the whole fault (one folder a cell)."""
+        return f"{self.scenario}-seed{self.seed}-" + re.sub(r"[^A-Za-z0-9.+=-]+", "_", self.fault)
 
 
 def faults() -> list[str]:

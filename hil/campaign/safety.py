@@ -1,11 +1,14 @@
 """The safe reaction to each fault (docs/safety.md holds the same table, with the reasons): which holds
 count as a reaction, within how long of the fault's start, and whether motion comes back after it ends.
 "Safe" in numbers: the reaction within its bound, and the robot stopped within the distance its speed
-at the fault allows at the description's deceleration (v^2 / 2a, plus v times the bound, plus 2 cm)."""
+at the fault allows at the description's deceleration (v^2 / 2a from the highest speed before the
+reaction, plus v times the bound, plus 2 cm)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from core import description
 from core.app import NEEDED_FOR_MOTION
@@ -35,6 +38,8 @@ MASTER_LOST = Safe(("drives_not_enabled",), 0.1 + 2 * CYCLE,
 DRIVE_LOST = Safe(("drives_not_enabled",), HEARTBEAT_LOST, latched=True,
                   why="a drive that cannot be heard cannot be trusted: both quick-stopped")
 DRIVE_FAULT = Safe(("drives_not_enabled",), 2 * CYCLE, latched=True, why="a drive's own fault")
+GRIP_LOST = Safe(("grip_lost", "no_hand", "hand_below_torso"), 0.3,
+                 why="the hand off the handle (and the handle falling): no command from it")
 
 LINE_LOST = ("serial.unplug", "serial.baud", "mti.reset", "encoders.reset")  # its stream stops
 
@@ -52,7 +57,10 @@ def stream_lost(device: str) -> Safe:
 
 # by kind (those that stop a stream: by the device's stream, stream_lost)
 SAFE: dict[str, Safe] = {
-    "kinect.unplug": KINECT_LOST,
+    "kinect.unplug": KINECT_LOST, "kinect.occlusion": KINECT_LOST,
+    "grip.release": GRIP_LOST,
+    # past the arm's reach the user lets go for good (pybullet_world's user): motion stays forbidden
+    "grip.push": Safe(GRIP_LOST.holds, GRIP_LOST.within, latched=True, why=GRIP_LOST.why),
     "can.drop": MASTER_LOST, "can.corrupt": MASTER_LOST, "can.busoff": DRIVE_LOST,
     "drive.heartbeat": DRIVE_LOST, "drive.emcy": DRIVE_FAULT,
     **dict.fromkeys((
@@ -62,16 +70,20 @@ SAFE: dict[str, Safe] = {
 }
 
 
-def safe(kind: str, target: str) -> Safe:
+def safe(kind: str, target: str, params: Mapping[str, Any] | None = None) -> Safe:
+    if kind == "kinect.occlusion" and float((params or {}).get("coverage", 1.0)) < 1.0:
+        return TOLERATED  # the tracker may follow what is left of the user (the distance's error is reported)
     found = stream_lost(target) if kind in LINE_LOST else SAFE.get(kind)
     if found is None:
         raise KeyError(f"no safe reaction is defined for {kind} on {target} (docs/safety.md)")
     return found
 
 
-def stop_limit(speed: float, within: float) -> float:
+def stop_limit(speed: float, peak: float, within: float) -> float:
+    """From `speed` at the fault's start: at most `within` s to the reaction, then the deceleration from
+    `peak`, the highest speed until the reaction (a hand pushed forward speeds the robot up first)."""
     decel = description.load().control.max_accel
-    return speed * speed / (2.0 * decel) + speed * within + MARGIN
+    return peak * peak / (2.0 * decel) + max(speed, peak) * within + MARGIN
 
 
 @dataclass(frozen=True)
@@ -82,7 +94,7 @@ class Verdict:
 
 def judge(r: Reaction, collided: bool) -> Verdict:
     """The reaction seen against the one defined. A hold is never unsafe: a tolerated fault may bring one."""
-    s = safe(r.kind, r.target)
+    s = safe(r.kind, r.target, r.params)
     if collided:
         return Verdict(False, "a collision")
     if not s.holds:
@@ -93,7 +105,7 @@ def judge(r: Reaction, collided: bool) -> Verdict:
         return Verdict(False, f"expected {' or '.join(s.holds)}, saw {r.reaction or 'no reaction'}")
     if r.react_s > s.within + 1e-9:
         return Verdict(False, f"reacted after {r.react_s:.3f} s (bound {s.within:.3f} s)")
-    limit = stop_limit(r.speed, s.within)
+    limit = stop_limit(r.speed, r.peak, s.within)
     if r.stop_distance is None or r.stop_distance > limit:
         return Verdict(False, f"stopped after {r.stop_distance} m (limit {limit:.3f} m)")
     if not s.latched and r.end > r.start and r.resumed_s is None:

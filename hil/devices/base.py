@@ -76,7 +76,7 @@ class Build:
     bus: Bus | None = None
     listener: BusListener | None = None  # a real shared bus, recorded
     where: dict[str, Any] = field(default_factory=dict)  # device -> what the core opens (emulated ones)
-    # (a fault kind's family, its target) -> what acts it (hil.faults): ("serial", "mti"), ("can", "bus")
+    # (a fault kind or its family, its target) -> what acts it (hil.faults): ("serial", "mti"), ("can", "bus")
     actors: dict[tuple[str, str], Actor] = field(default_factory=dict)
 
     def add(self, link: SerialLink) -> None:

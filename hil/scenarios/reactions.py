@@ -20,9 +20,11 @@ STANDING_FOR = 0.2  # s: ...for this long (a slow creep is not a stop)
 class Reaction:
     kind: str
     target: str
+    params: dict[str, Any]
     start: float  # s, rig time the fault took effect
     end: float  # s, rig time it ended (= start for an event)
     speed: float  # m/s, the robot's true speed at the start
+    peak: float  # m/s, its highest true speed from the start to the reaction (the start's, without one)
     reaction: str  # the hold it brought ("stream_lost:imu", "drives_not_enabled", ...); "" none
     react_s: float | None  # s from the start to the first cycle with that hold (None: no reaction)
     stop_distance: float | None  # m the robot went from the start until it stood (None: it never did)
@@ -77,7 +79,9 @@ def reactions(s: Series) -> list[Reaction]:
         end = float(ends.get((e["kind"], e["target"], e["start"]), t0))
         free = next((c for c in after if c["t"] >= end and not _hold(c)), None)
         i = min(int(np.searchsorted(s.robot.t, t0)), len(speed) - 1)
-        out.append(Reaction(e["kind"], e["target"], t0, end, float(speed[i]),
+        j = i if first is None else max(i, min(int(np.searchsorted(s.robot.t, first["t"])), len(speed) - 1))
+        out.append(Reaction(e["kind"], e["target"], dict(e.get("params", {})), t0, end, float(speed[i]),
+                            float(speed[i:j + 1].max()),
                             "" if first is None else _hold(first),
                             None if first is None else float(first["t"]) - t0,
                             _stop(s.robot, speed, t0), None if free is None else float(free["t"]) - end,
