@@ -68,12 +68,14 @@ class EncoderBoard:
 
     def step(self, t: float, rx: bytes) -> list[Emission]:
         out: list[Emission] = []
-        while self._frame_time(self._n) <= t:
-            tf = self._frame_time(self._n)
+        captured = None
+        while (tf := self._frame_time(self._n)) <= t:
             self._capture(tf)
+            captured = tf
             self._send(tf, self._sample(tf), out)
             self._n += 1
-        self._capture(t)
+        if captured != t:  # a capture at the time just captured finds no further edge
+            self._capture(t)
         for frame in self.rx.feed((t - self.power_on) * self.clock_scale, rx):
             self._command(t, frame, out)
         return out
@@ -84,10 +86,11 @@ class EncoderBoard:
         out.append(Emission(start, data))
 
     def _capture(self, t: float) -> None:
-        for i, enc in enumerate(self.encoders):
-            periods = enc.advance(t, self.truth.angles[i])
+        latest = self._latest
+        for i, (enc, angle) in enumerate(zip(self.encoders, self.truth.angles, strict=True)):
+            periods = enc.advance(t, angle)
             if periods:
-                self._latest[i] = periods[-1]
+                latest[i] = periods[-1]
 
     def _ticks(self, seconds: float) -> int:
         """A pulse width as the capture timer counts it: board clock, 0.1 us ticks, +-1 tick of

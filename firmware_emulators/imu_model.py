@@ -74,22 +74,32 @@ class ImuReading:
     orientation_valid: bool
 
 
+def _floats(v: Vec) -> list[float]:
+    """The components as Python floats: the same doubles, and arithmetic on them costs a tenth of numpy
+    scalars' (the MTi's sample builds a dozen quaternions and matrices)."""
+    if isinstance(v, np.ndarray):
+        floats: list[float] = v.tolist()
+        return floats
+    return [float(c) for c in v]
+
+
 def quat_mul(a: Vec, b: Vec) -> Vec:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
+    w1, x1, y1, z1 = _floats(a)
+    w2, x2, y2, z2 = _floats(b)
     return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
 def quat_to_matrix(q: Vec) -> Vec:
-    w, x, y, z = q
+    w, x, y, z = _floats(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def axis_angle_quat(axis: Vec, angle: float) -> Vec:
-    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * np.asarray(axis, float)])
+    s = math.sin(angle / 2)
+    return np.array([math.cos(angle / 2), *(s * c for c in _floats(axis))])
 
 
 class ImuModel:
@@ -112,8 +122,8 @@ class ImuModel:
                 ) -> tuple[Vec, list[bool]]:
         y = scale * x + bias + self.rng.normal(0.0, density * math.sqrt(bw), 3)
         lsb = 2.0 * rng / (1 << self.e.adc_bits)
-        y = np.round(np.clip(y, -rng, rng) / lsb) * lsb
-        return y, [bool(abs(v) >= rng) for v in scale * x + bias]
+        y = np.round(y.clip(-rng, rng) / lsb) * lsb
+        return y, (np.abs(scale * x + bias) >= rng).tolist()
 
     def sample(self, t: float, truth: ImuTruth) -> ImuReading:
         e = self.e

@@ -242,8 +242,12 @@ class MtiEmulator:
         assert layout is not None
         ned = layout.settings & OutputSettings.NED
         q = self._orientation(r, mtdata2.Frame.NED if ned else mtdata2.Frame.ENU)
-        m = quat_to_matrix(q)
-        orient = {4: tuple(q), 3: euler_deg(m), 9: tuple(m.ravel())}[layout.orientation_count]
+        count = layout.orientation_count  # only the form the layout sends is computed
+        if count == 4:
+            orient: tuple[float, ...] = tuple(q)
+        else:
+            m = quat_to_matrix(q)
+            orient = euler_deg(m) if count == 3 else tuple(m.ravel())
         sample = mtdata.LegacySample(r.temperature, tuple(r.acc), tuple(r.gyr), tuple(r.mag),
                                    orient, (0, 0), status_word(r) & 0xFF, self._n & 0xFFFF)
         return mtdata.encode_mtdata(layout, sample)

@@ -239,6 +239,67 @@ class Cia402Drive:
                          or self._reacting_for > FAULT_REACTION_TIMEOUT)
         self._check_faults(target)
 
+    def _steady_ticks(self, to: float, nmt_due: float | None) -> int:
+        """The ticks up to `to` (and before the NMT's next event) in which only the velocity loop runs at a
+        constant demand: enabled in CSV (or a mode with no ramp), or not enabled at all. `_tick`'s and
+        the motor's arithmetic, operation for operation, on locals: the same doubles at a third of the
+        cost. Stops after a tick that faults. How many ticks it ran (0: the next one is not steady)."""
+        st, p, m, power = self._ints, self.params, self.motor, self.power
+        s = power.state
+        enabled_op = s is State.OPERATION_ENABLED
+        mode = st[MODE]
+        if (enabled_op and mode == PV) or s is State.QUICK_STOP_ACTIVE or s is State.FAULT_REACTION_ACTIVE:
+            return 0
+        cpr = p.counts_per_rad
+        max_speed = st[MAX_SPEED] * 2 * math.pi / 60
+        target = max(-max_speed, min(max_speed, st[TARGET_VELOCITY] / cpr))
+        demand = (target if mode == CSV else m.demand) if enabled_op else 0.0
+        limit = min(st[MAX_TORQUE], st[MAX_CURRENT]) / 1000.0 * p.rated_torque
+        lim = min(limit, p.peak_torque)
+        enabled = power.power_on
+        kp, ki, load, viscous, inertia = m._kp, m._ki, m.load_torque / p.gear_ratio, p.viscous, m.p.inertia
+        omega, angle, integral, torque, limited = m.omega, m.angle, m._integral, m.torque, m.limited
+        window = st[(0x2001, 0)] / p.counts_per_rad
+        limited_max, following_max = st[(0x2003, 0)], st[(0x2002, 0)]
+        following_for, limited_for = self._following_for, self._limited_for
+        tick_t, end = self._tick_t, to + 1e-12
+        due = math.inf if nmt_due is None else nmt_due
+        fault = 0
+        n = 0
+        while tick_t + TICK <= end and tick_t + TICK < due:
+            tick_t += TICK
+            n += 1
+            if enabled:
+                err = demand - omega
+                unclamped = kp * err + integral + ki * err * TICK
+                torque = max(-lim, min(lim, unclamped))
+                limited = torque != unclamped
+                if not limited:
+                    integral += ki * err * TICK
+            else:
+                torque, limited, integral = 0.0, False, 0.0
+            accel = (torque + load - viscous * omega) / inertia
+            omega += accel * TICK
+            angle += omega * TICK
+            if enabled_op:
+                following_for = following_for + TICK if abs(demand - omega) > window else 0.0
+                limited_for = limited_for + TICK if limited else 0.0
+                if limited_for * 1000 > limited_max:
+                    fault = OVER_CURRENT
+                elif following_for * 1000 > following_max:
+                    fault = FOLLOWING_ERROR
+                if fault:
+                    break
+            else:
+                following_for = limited_for = 0.0
+        if n:
+            m.demand, m.omega, m.angle, m._integral, m.torque, m.limited = (demand, omega, angle, integral,
+                                                                            torque, limited)
+            self._following_for, self._limited_for, self._tick_t = following_for, limited_for, tick_t
+            if fault:
+                self._fault(fault)
+        return n
+
     def _check_faults(self, target: float) -> None:
         st, m = self._ints, self.motor
         if self.power.state is not State.OPERATION_ENABLED:
@@ -290,6 +351,9 @@ class Cia402Drive:
         nmt = self.nmt
         ticked = False
         while self._tick_t + TICK <= to + 1e-12:
+            if not event_tpdos and not self.sdo.busy and self._steady_ticks(to, nmt.next_event()):
+                ticked = True
+                continue
             self._tick_t += TICK
             t = self._tick_t
             self._tick()

@@ -609,15 +609,17 @@ class CanHub:
         self._bus_free = end
         corrupted = p.corrupt
         if corrupted:
-            text = error_frame_text(end)
             self.stats.corrupted += 1
         else:
-            text = frame_text(p.can_id, p.extended, end, p.data)
             self.stats.relayed += 1
         frame = BusFrame(next(self._seq), p.sender, p.can_id, p.extended, p.data, p.arrival, start, end,
                          Fate.CORRUPTED if corrupted else Fate.RELAYED, corrupted)
+        text = ""  # socketcand's text, made for the first socket client it goes to (in-process nodes: none)
         for c in self._clients.values():
             if c.raw and c.state is not NodeState.BUS_OFF and (corrupted or c.number != p.sender):
+                if c.sock is not None and not text:
+                    text = (error_frame_text(end) if corrupted
+                            else frame_text(p.can_id, p.extended, end, p.data))
                 self._tell(c, text, frame)
         self._record(frame)
 
