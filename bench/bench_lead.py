@@ -8,14 +8,18 @@ times of the rig's thread, wall and CPU: wall above CPU is the part waiting, for
 "core wait" is the rig blocked at a cycle boundary for the core's answer, "rest of the loop" is what no
 part covers), the recorder's overhead (the loop's share: handing records to the recorder's process),
 the CPU time of the rig's, the core's and the recorder's processes over the scenario (on a 2-core
-machine they compete with each other and with the machine's load, printed), and the core's own figures
-from its `stopped` event.
-Targets (issue 7): >= 10x real time at 320x240, >= 5x at 640x480, recorder <= 10 %.
+machine they compete with each other and with the machine's load, printed), the CPU per world second
+of the world (its parts of the profile: physics, laser rays, depth, truth) against the harness on top of
+it in the same run (everything else: the rig's process, the core, the recorder), the core's busiest
+threads, and the core's own figures from its `stopped` event.
+Targets (issue 13; issue 7 had 10x): >= 8x real time at 320x240, >= 5x at 640x480, the harness <= half
+the world (everything together <= 0.25 s of CPU per world second at 320x240); recorder <= 10 %.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import statistics
@@ -35,7 +39,8 @@ from hil.openni2_folder import openni2_folder
 from hil.rig import Rig
 from hil.scenarios.walk import SCENARIO
 
-TARGET = {"320x240": 10.0, "640x480": 5.0}
+TARGET = {"320x240": 8.0, "640x480": 5.0}
+WORLD_PARTS = ("physics", "laser", "depth", "truth")  # the profile's parts that are the world's own work
 TICK = os.sysconf("SC_CLK_TCK")
 
 
@@ -52,6 +57,7 @@ class Result:
     loop_cpu: float  # s of CPU of the rig's own thread (the loop) over the scenario part
     core_cpu: float  # s of CPU of the core's process over the scenario part
     recorder_cpu: float  # s of CPU of the recorder's process (hil.recording.process) over the scenario part
+    core_threads: list[float]  # s of CPU of each of the core's threads over the scenario (creation order)
     cycles: int
     timeouts: int
     stopped: dict[str, Any] | None  # the core's `stopped` event
@@ -62,6 +68,18 @@ def process_cpu(pid: int) -> float:
     """utime + stime of a process, every thread (s)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def thread_cpu(pid: int) -> dict[int, float]:
+    """utime + stime of each thread of a process (s), by thread id."""
+    out = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            fields = Path(f"/proc/{pid}/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:  # ended meanwhile
+            continue
+        out[int(tid)] = (int(fields[11]) + int(fields[12])) / TICK
+    return out
 
 
 def rig_file(work: Path, size: str) -> Path:
@@ -90,17 +108,20 @@ def run(size: str, duration: float) -> Result:
             rig.profile.cpu = True
             pid, rec_pid = rig.core.proc.pid, rig.recorder.pid
             cpu0, loop0 = time.process_time(), time.thread_time()
-            core0, rec0 = process_cpu(pid), process_cpu(rec_pid)
+            core0, rec0, threads0 = process_cpu(pid), process_cpu(rec_pid), thread_cpu(pid)
             t1 = time.perf_counter()
             report = rig.run(duration)
             wall = time.perf_counter() - t1
             rig_cpu, loop_cpu = time.process_time() - cpu0, time.thread_time() - loop0
             core_cpu, rec_cpu = process_cpu(pid) - core0, process_cpu(rec_pid) - rec0
+            threads1 = thread_cpu(pid)
+            core_threads = [threads1[tid] - threads0.get(tid, 0.0) for tid in sorted(threads1)]
             seconds, cpu_seconds = dict(rig.profile.seconds), dict(rig.profile.cpu_seconds)
         finally:
             rig.close()  # stops the core: its `stopped` event arrives
         return Result(size, report.duration - rig.origin, startup_wall, rig.startup.report.wall, wall,
-                      seconds, cpu_seconds, rig_cpu, loop_cpu, core_cpu, rec_cpu, report.cycles_waited,
+                      seconds, cpu_seconds, rig_cpu, loop_cpu, core_cpu, rec_cpu, core_threads,
+                      report.cycles_waited,
                       len(report.core_timeouts), sink.event("stopped"), rig.core_exit)
     finally:
         shutil.rmtree(work)
@@ -148,6 +169,18 @@ def show(runs: list[Result]) -> None:
         print(f"  the core's process competes with the rig's for the {cores} cores"
               + (f" and the machine is oversubscribed (load {load:.2f} > {cores})" if load > cores else "")
               + ": the core wait includes the core waiting for a CPU, and the rig's parts the rig waiting")
+    # the world against the harness on top of it, both from this run (issue 13: harness <= half the world)
+    world = sum(r.cpu_seconds.get(p, 0.0) for p in WORLD_PARTS)
+    harness = r.rig_cpu - world + r.core_cpu + r.recorder_cpu
+    per = 1e3 / r.duration
+    print(f"  CPU per world second: everything {(world + harness) * per:.0f} ms = the world "
+          f"({'/'.join(WORLD_PARTS)}) {world * per:.0f} + the harness {harness * per:.0f} (the rig's process "
+          f"outside the world {(r.rig_cpu - world) * per:.0f}, the core {r.core_cpu * per:.0f}, the recorder "
+          f"{r.recorder_cpu * per:.0f}); "
+          f"harness / world {harness / world if world else math.inf:.2f} (target <= 0.5)")
+    busiest = sorted(enumerate(r.core_threads), key=lambda kv: -kv[1])[:6]
+    print("  the core's threads (number in creation order: CPU ms per world second): "
+          + ", ".join(f"#{i} {s * per:.0f}" for i, s in busiest) + f" of {len(r.core_threads)} threads")
     st = r.stopped or {}
     share = st.get("process_cpu_share")
     print(f"  core (its `stopped` event): {st.get('cycles')} cycles at {st.get('rate_hz') or 0:.1f} Hz of "

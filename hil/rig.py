@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
+import select
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -110,6 +111,8 @@ class Rig:
         self.origin = 0.0  # world time from which a run's duration counts (see run)
         self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
         self._last_port_poll = -math.inf
+        self._poller: select.poll | None = None  # the links' ports polled before a read (see _to_read)
+        self._polled: dict[int, int] = {}  # their descriptors -> index in links
         self.startup: StartUp | None = None
         self._side: CoreSide | None = None  # the core's side, as start-up sees it (with `stagger`)
         self.core_exit: int | None = None
@@ -314,15 +317,18 @@ class Rig:
         # much longer, and the loop makes no failed read per port and event (start-up reads every time)
         now = time.monotonic()
         poll = self.stagger or now - self._last_port_poll >= PORT_POLL
+        read: list[bool] = []
         if poll:
             self._last_port_poll = now
+            read = self._to_read()
         for i, link in enumerate(self.links):
-            if not (poll or link.due(t)):
+            polled = poll and read[i]
+            if not (polled or link.due(t)):
                 continue  # nothing for it now (most events are another device's)
             if self.gate is not None:
                 self.gate.before_write(link, t)
             with self.profile.part(link.part):
-                if poll:
+                if polled:
                     link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
@@ -339,6 +345,20 @@ class Rig:
                 self.links[i].write(e, t)
             last = i
         return len(out)
+
+    def _to_read(self) -> list[bool]:
+        """Which links' ports to read now: one poll() of those a read finds bytes on only when readable
+        (ptys: a failed read per port and event cost more than the emulators' steps), every other one."""
+        if self._poller is None:
+            self._poller = select.poll()
+            for i, link in enumerate(self.links):
+                if link.port.POLL_BEFORE_READ:
+                    self._poller.register(link.port.fileno(), select.POLLIN)
+                    self._polled[link.port.fileno()] = i
+        read = [not link.port.POLL_BEFORE_READ for link in self.links]
+        for fd, _ in self._poller.poll(0):
+            read[self._polled[fd]] = True
+        return read
 
     def can_step(self, t: float) -> None:
         """The CAN side at t: the scripted master's frames, the bus, both drives with the world's wheel

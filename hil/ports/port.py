@@ -5,13 +5,17 @@ the rig's links, the start-up rule and the bench runners use, as pyserial's Seri
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Self
+from typing import TYPE_CHECKING, ClassVar, Self
 
 if TYPE_CHECKING:  # a port is handed its worker; it never starts one
     from hil.delivery.process import DeliveryProcess, Outlet
 
 
 class Port(ABC):
+    # a read finds bytes exactly when fileno() polls readable (a pty's master), so the rig's loop reads it
+    # only then; False where a read does more (accepts a host, sends what waits: the sockets)
+    POLL_BEFORE_READ: ClassVar[bool] = False
+
     def __init__(self) -> None:
         self.tx_dropped = 0  # bytes the device sent that no host took (an overrun, no host connected)
 

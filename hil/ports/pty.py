@@ -30,6 +30,8 @@ class PtyPort(Port):
     attached; output written then waits in the kernel's buffer like bytes in a UART's FIFO.
     """
 
+    POLL_BEFORE_READ = True
+
     def __init__(self, link: str | Path | None = None) -> None:
         super().__init__()
         self.master, self._slave = os.openpty()
