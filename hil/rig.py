@@ -257,6 +257,7 @@ class Rig:
         report = RunReport(end, {})
         clock.start()
         last_poll = -math.inf
+        datagrams: select.poll | None = None  # the telemetry socket, polled (see below)
         while True:
             if starting:
                 assert self.core is not None and self.telemetry is not None
@@ -271,7 +272,10 @@ class Rig:
             t = min(self.next_event_time(), t_cycle)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
-            with prof.part("pacing"):
+            if clock.realtime:  # the wait for the wall clock
+                with prof.part("pacing"):
+                    clock.advance(t)
+            else:  # lockstep: only sets the time (a part here cost more than the call, per event)
                 clock.advance(t)
             if (late := clock.lateness()) > report.max_lateness:
                 report.max_lateness, report.max_lateness_at = late, t - self.origin
@@ -281,11 +285,16 @@ class Rig:
                 continue
             self.event(t)
             # the core's datagrams wait in a queue of net.unix.max_dgram_qlen (10): a look each
-            # millisecond of wall time keeps up with any rate it sends at, and costs no syscall per event
+            # millisecond of wall time keeps up with any rate it sends at, and costs no syscall per event;
+            # the look is a poll() (most find nothing: a failed recv and a profile part cost more)
             if self.telemetry is not None and (now := time.monotonic()) - last_poll >= TELEMETRY_POLL:
                 last_poll = now
-                with prof.part("core telemetry"):
-                    self.telemetry.poll()
+                if datagrams is None:
+                    datagrams = select.poll()
+                    datagrams.register(self.telemetry.fileno(), select.POLLIN)
+                if datagrams.poll(0):
+                    with prof.part("core telemetry"):
+                        self.telemetry.poll()
         for d in self.deliveries:
             d.flush()  # every emission up to the end is on its port, at its time
         report.duration = self.world.t

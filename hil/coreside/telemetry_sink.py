@@ -89,6 +89,10 @@ class TelemetrySink:
             return {"event": "cycling", "first": float(self.first_cycle["t"]), "from": "/core/cycle k=0"}
         return None
 
+    def fileno(self) -> int:
+        """The socket, to wait on for datagrams (select/poll)."""
+        return self._sock.fileno()
+
     def close(self) -> None:
         self._sock.close()
         with contextlib.suppress(FileNotFoundError):
