@@ -34,3 +34,32 @@ def test_extended_frame_within_bounds(can_id: int, data: bytes) -> None:
     n = 8 * len(data)
     unstuffed = 67 + n
     assert unstuffed <= frame_bits(can_id, data, extended=True) <= unstuffed + (54 + n - 1) // 4
+
+
+def stuffed_bits(bits: list[int]) -> int:
+    """The reference: walk the bits, a complementary bit after every 5 equal ones (it starts the next run)."""
+    stuff, run, last = 0, 0, -1
+    for b in bits:
+        run, last = (run + 1, b) if b == last else (1, b)
+        if run == 5:
+            stuff, last, run = stuff + 1, 1 - b, 1
+    return len(bits) + stuff
+
+
+def reference_bits(can_id: int, data: bytes, extended: bool) -> int:
+    def field(value: int, n: int) -> list[int]:
+        return [(value >> (n - 1 - i)) & 1 for i in range(n)]
+    head = ([0, *field(can_id >> 18, 11), 1, 1, *field(can_id & 0x3FFFF, 18), 0, 0, 0] if extended
+            else [0, *field(can_id, 11), 0, 0, 0])
+    bits = head + field(len(data), 4) + [b for byte in data for b in field(byte, 8)]
+    return stuffed_bits(bits + field(crc15(bits), 15)) + 13
+
+
+@given(st.booleans(), st.integers(0, 0x1FFFFFFF),
+       st.lists(st.sampled_from([0x00, 0xFF, 0x0F, 0xF0, 0x55]) | st.integers(0, 255), max_size=8))
+def test_frame_bits_is_the_bit_by_bit_count(extended: bool, can_id: int, data: list[int]) -> None:
+    """The table CRC and the run-length stuffing (wire.py) against the frame built and stuffed bit by bit;
+    runs of equal bytes make long runs of equal bits."""
+    can_id &= 0x1FFFFFFF if extended else 0x7FF
+    frame = bytes(data)
+    assert frame_bits.__wrapped__(can_id, frame, extended) == reference_bits(can_id, frame, extended)
