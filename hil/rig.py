@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
+import select
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -115,6 +116,8 @@ class Rig:
         self.origin = 0.0  # world time from which a run's duration counts (see run)
         self.stagger = False  # the core's start-up: one device's bytes at a time (see serial_step)
         self._last_port_poll = -math.inf
+        self._poller: select.poll | None = None  # the links' ports polled before a read (see _to_read)
+        self._polled: dict[int, int] = {}  # their descriptors -> index in links
         self.startup: StartUp | None = None
         self._side: CoreSide | None = None  # the core's side, as start-up sees it (with `stagger`)
         self.core_exit: int | None = None
@@ -274,6 +277,7 @@ class Rig:
         clock.start()
         last_poll = -math.inf
         written = 0  # emissions of the last event (the core gate's idle check waits for them to land)
+        datagrams: select.poll | None = None  # the telemetry socket, polled (see below)
         while True:
             if starting:
                 assert self.core is not None and self.telemetry is not None
@@ -288,7 +292,10 @@ class Rig:
             t = min(self.next_event_time(), t_cycle)
             if t > end + 1e-9 or self.stopping:  # every event up to the end, the end included
                 break
-            with prof.part("pacing"):
+            if clock.realtime:  # the wait for the wall clock
+                with prof.part("pacing"):
+                    clock.advance(t)
+            else:  # lockstep: only sets the time (a part here cost more than the call, per event)
                 clock.advance(t)
             if (late := clock.lateness()) > report.max_lateness:
                 report.max_lateness, report.max_lateness_at = late, t - self.origin
@@ -302,11 +309,16 @@ class Rig:
             if self.gate is not None:
                 self.gate.waiting = False
             # the core's datagrams wait in a queue of net.unix.max_dgram_qlen (10): a look each
-            # millisecond of wall time keeps up with any rate it sends at, and costs no syscall per event
+            # millisecond of wall time keeps up with any rate it sends at, and costs no syscall per event;
+            # the look is a poll() (most find nothing: a failed recv and a profile part cost more)
             if self.telemetry is not None and (now := time.monotonic()) - last_poll >= TELEMETRY_POLL:
                 last_poll = now
-                with prof.part("core telemetry"):
-                    self.telemetry.poll()
+                if datagrams is None:
+                    datagrams = select.poll()
+                    datagrams.register(self.telemetry.fileno(), select.POLLIN)
+                if datagrams.poll(0):
+                    with prof.part("core telemetry"):
+                        self.telemetry.poll()
         for d in self.deliveries:
             d.flush()  # every emission up to the end is on its port, at its time
         report.duration = self.world.t
@@ -338,15 +350,18 @@ class Rig:
         # much longer, and the loop makes no failed read per port and event (start-up reads every time)
         now = time.monotonic()
         poll = self.stagger or now - self._last_port_poll >= PORT_POLL
+        read: list[bool] = []
         if poll:
             self._last_port_poll = now
+            read = self._to_read()
         for i, link in enumerate(self.links):
-            if not (poll or link.due(t)):
+            polled = poll and read[i]
+            if not (polled or link.due(t)):
                 continue  # nothing for it now (most events are another device's)
             if self.gate is not None:
                 self.gate.before_write(link, t)
             with self.profile.part(link.part):
-                if poll:
+                if polled:
                     link.poll(t)
                 if link.due(t):
                     out += [(e.t, i, e) for e in link.step(t)]
@@ -363,6 +378,20 @@ class Rig:
                 self.links[i].write(e, t)
             last = i
         return len(out)
+
+    def _to_read(self) -> list[bool]:
+        """Which links' ports to read now: one poll() of those a read finds bytes on only when readable
+        (ptys: a failed read per port and event cost more than the emulators' steps), every other one."""
+        if self._poller is None:
+            self._poller = select.poll()
+            for i, link in enumerate(self.links):
+                if link.port.POLL_BEFORE_READ:
+                    self._poller.register(link.port.fileno(), select.POLLIN)
+                    self._polled[link.port.fileno()] = i
+        read = [not link.port.POLL_BEFORE_READ for link in self.links]
+        for fd, _ in self._poller.poll(0):
+            read[self._polled[fd]] = True
+        return read
 
     def can_step(self, t: float) -> None:
         """The CAN side at t: the scripted master's frames, the bus, both drives with the world's wheel
