@@ -21,7 +21,7 @@ from typing import Any
 
 from core.app_config import CoreConfig
 from core.app_report import CycleSnapshot, Measured, body_message, cycle_message, drive_state
-from core.controller import Command, LeadController
+from core.controller import Command
 from core.cycle import CycleGate, Stream
 from core.drivers import kinect
 from core.drivers.cia402 import state_name
@@ -34,6 +34,7 @@ from core.drivers.stargazer import StarGazerDriver, StarGazerFix
 from core.drives import DifferentialDrives, DriveStatus
 from core.ekf import HandEkf
 from core.fusion import HandFusion
+from core.navigation import Navigation
 from core.outputs import Output, OutputRules, Skeleton
 from core.readers import (
     Crashed,
@@ -55,9 +56,6 @@ from core.upper_body import UpperBody
 from core.upper_body import load_kernels as load_tracker_kernels
 
 ORDER = {"imu": 0, "encoders": 1, "kinect": 2, "laser": 3, "stargazer": 4}  # equal timestamps
-# Decision: motion needs the hand (IMU, linkage), the user (Kinect) and the obstacle view (laser); a lost
-# StarGazer does not stop the robot while h_vfh := h_c makes h_c cancel out of eq. 22.
-NEEDED_FOR_MOTION = ("imu", "encoders", "kinect", "laser")
 SKELETON_MAX_AGE = 0.2  # s of core time: an older skeleton is no skeleton (six Kinect frames)
 
 
@@ -98,7 +96,7 @@ class CoreApp:
         self.time = TimeBase()
         self.fusion = HandFusion(self.desc)
         self.rules = OutputRules(self.desc.user, self.desc.outputs)
-        self.controller = LeadController(self.desc.control, config.gains)
+        self.navigation: Navigation | None = None  # made with the drives (their geometry and signs)
         self.drives: DifferentialDrives | None = None
         self.gate: CycleGate | None = None
         self.streams: dict[str, Stream] = {}
@@ -121,6 +119,8 @@ class CoreApp:
         cfg, out, stop = self.cfg, self.reports, self.stop_readers
         self.drives = DifferentialDrives.from_config(cfg.drives, self.desc)
         self._closers.append(self.drives.close)
+        self.navigation = Navigation(cfg.mode, cfg.navigation, cfg.course, self.desc.control, cfg.gains,
+                                     self.drives.geometry, self.drives.signs)
 
         def port(key: str, url: str, baudrate: int, timeout: float) -> Any:
             p = open_port(url, baudrate, key=key, timeout=timeout)
@@ -334,8 +334,10 @@ class CoreApp:
                 lt.body, lt.body_t = s, t
             elif stream == "laser":
                 lt.scan = s
+                self.nav.add_scan(s)
             else:
                 lt.fix = s
+                self.nav.add_fix(t, s)
 
     def _skeleton(self, t: float) -> Skeleton | None:
         b = self.latest.body
@@ -344,12 +346,20 @@ class CoreApp:
         assert b.left_shoulder is not None and b.right_shoulder is not None and b.torso is not None
         return Skeleton(_vec(b.left_shoulder), _vec(b.right_shoulder), _vec(b.torso))
 
+    @property
+    def nav(self) -> Navigation:
+        assert self.navigation is not None, "the navigation is made when the drives are opened"
+        return self.navigation
+
     def _hold(self, out: Output, drives_ok: bool) -> str:
-        """Why the robot must not move ("" if it may): a lost stream, then the drives, then the outputs."""
-        lost = [n for n in NEEDED_FOR_MOTION if n in self.streams and self.streams[n].lost]
+        """Why the robot must not move ("" if it may): a lost stream the mode needs, then the drives,
+        then (lead mode) the outputs; the navigation adds its own (no_fix, blocked, done, stand)."""
+        lost = [n for n in self.nav.needed if n in self.streams and self.streams[n].lost]
         if lost:
             return "stream_lost:" + ",".join(lost)
-        return "drives_not_enabled" if not drives_ok else out.reason.value
+        if not drives_ok:
+            return "drives_not_enabled"
+        return out.reason.value if self.nav.mode == "lead" else ""
 
     def cycle(self) -> None:
         assert self.gate is not None and self.drives is not None
@@ -363,10 +373,11 @@ class CoreApp:
         self.latest.trims = 0
         out = self.rules.compute(hand, skel)
         before = self.drives.status()
-        cmd = self.controller.step(out.o_s, out.o_t, out.o_d, self._hold(out, before.ok))
+        nav = self.nav.step(t, before.left, before.right, out, self._hold(out, before.ok))
+        cmd = Command(nav.v, nav.omega, nav.p_e, nav.h_e, nav.hold)
         status = self.drives.cycle(t, cmd.v, cmd.omega)
         if status.fault is not None:
-            self.controller.halt()
+            self.nav.halt()
         cpu = time.thread_time() - cpu0
         self.measured.record(cpu)
         snap = self._snapshot(hand, skel, out, cmd, status, trims_ok, cpu)
@@ -383,7 +394,7 @@ class CoreApp:
             started=self.rules.started, wheel_speeds=speeds, body=lt.body, body_t=lt.body_t, fix=lt.fix,
             scan=lt.scan, incomplete_linkage=lt.incomplete_linkage, streams=self.streams,
             offsets=self.time.offsets, counters={n: self.readers[n].counters() for n in self.streams},
-            telemetry_dropped=self.telemetry.dropped)
+            telemetry_dropped=self.telemetry.dropped, navigation=self.nav.state())
 
     def run(self) -> None:
         """Cycles until `stop` is set. A cycle runs as soon as the gate allows; with every stream lost
@@ -406,7 +417,7 @@ class CoreApp:
             if not self.stalled and now - last_cycle > 2.0 * self.cfg.timing.master_timeout:
                 self.stalled = True
                 self.drives.stop()
-                self.controller.halt()
+                self.nav.halt()
                 self.event("stalled", silent_s=now - last_cycle, waiting_on=self.gate.waiting_on(),
                            complete={n: self.gate.complete_until(n) for n in self.streams},
                            due=self.gate.due)
@@ -418,7 +429,7 @@ class CoreApp:
             # KeyError: the start failed before the RPDO was mapped, so the drive was never enabled
             with contextlib.suppress(KeyError):
                 self.drives.stop()
-            self.controller.halt()
+            self.nav.halt()
             time.sleep(0.1)  # wall clock: let the drives' TPDOs show the state they reached
             self.event("stopped", drives=drive_state(self.drives.status()), **self.measured.summary())
         self.stop_readers.set()

@@ -20,7 +20,10 @@ from core.drivers import serialport
 from core.drivers.hokuyo import LaserConfig
 from core.drivers.kinect import KinectConfig
 from core.drivers.stargazer import DATA, StarGazerConfig
+from core.navigation import MODES
+from core.navigation_config import NavigationConfig
 from core.protocols import encoder_board as eb
+from core.waypoints import WaypointParams, points
 
 IMU_MODELS = ("mti-1g", "mti-300")  # first generation (legacy MTData) or 4th generation (MTData2)
 ENCODER_MODELS = ("mae2-board-v1",)  # docs/protocols/encoder-board.md, protocol version 1
@@ -63,6 +66,9 @@ class CoreConfig:
     gains: Gains
     timing: Timing
     telemetry: Telemetry
+    mode: str  # [navigation] mode: "lead" (test 3), "waypoints" (test 2) or "stand" (test 1)
+    navigation: NavigationConfig  # the description's VFH+, localisation and following parameters
+    course: WaypointParams | None  # the waypoints and laps (mode "waypoints" only)
 
 
 def _serial(sec: Section, models: tuple[str, ...], baudrate: int, read_timeout: float) -> SerialDevice:
@@ -118,6 +124,18 @@ def load(path: str | Path) -> CoreConfig:
                     s.number("max_backlog", 0.1, min=0.02, max=10.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
     s.finish()
+    s = top.optional_table("navigation")
+    mode = s.text("mode", "lead", choices=MODES)
+    navigation = NavigationConfig.from_description(desc)
+    course = None
+    if mode == "waypoints":
+        course = WaypointParams.course(points(s, "waypoints"), s.integer("laps", 1, min=1, max=1000),
+                                       navigation.following)
+    else:  # a course the mode never drives is a mistake, not a default
+        for key in ("waypoints", "laps"):
+            if s.has(key):
+                raise s.error(key, f'only for mode = "waypoints" (mode is "{mode}")')
+    s.finish()
     telemetry = Telemetry(None, None)
     if top.has("telemetry"):
         s = top.table("telemetry")
@@ -125,4 +143,4 @@ def load(path: str | Path) -> CoreConfig:
         s.finish()
     top.finish()
     return CoreConfig(top.file, desc, imu, encoders, laser, stargazer, kinect, drives, gains, timing,
-                      telemetry)
+                      telemetry, mode, navigation, course)

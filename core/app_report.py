@@ -18,6 +18,8 @@ from core.drivers.hokuyo import LaserScan
 from core.drivers.stargazer import StarGazerFix
 from core.drives import DriveStatus
 from core.fusion import Health
+from core.navigation import NavigationState
+from core.odometry import Pose2
 from core.outputs import Output, Skeleton
 from core.upper_body import UpperBody
 
@@ -61,6 +63,18 @@ def _nearest(scan: LaserScan) -> float | None:
     return float(finite.min()) if finite.size else None
 
 
+def _pose(p: Pose2) -> dict[str, float]:
+    return {"x": p.x, "y": p.y, "heading": p.heading}
+
+
+def navigation_message(n: NavigationState) -> dict[str, Any]:
+    """The navigation's part of a cycle's telemetry (docs/core-app.md, "Telemetry")."""
+    return {"mode": n.mode, "estimate": None if n.estimate is None else _pose(n.estimate),
+            "odometry": _pose(n.odometry), "h_vfh": n.h_vfh, "steering": n.steering, "waypoint": n.waypoint,
+            "lap": n.lap, "done": n.done, "localiser": {
+                "ready": n.ready, "fixes": n.fixes, "rejected": n.rejected, "relocated": n.relocated}}
+
+
 def body_message(body: UpperBody, t: float) -> dict[str, Any]:
     """One depth frame's user (the tracker's result), at master time t; frame_us is the Kinect's own
     timestamp of the frame."""
@@ -95,6 +109,7 @@ class CycleSnapshot:
     offsets: Mapping[str, float]
     counters: Mapping[str, dict[str, Any]]
     telemetry_dropped: int
+    navigation: NavigationState
 
 
 def cycle_message(s: CycleSnapshot) -> dict[str, Any]:
@@ -111,6 +126,7 @@ def cycle_message(s: CycleSnapshot) -> dict[str, Any]:
         "outputs": {"o_s": out.o_s, "o_t": out.o_t, "o_d": out.o_d, "reason": out.reason.value,
                     "started": s.started, "trims": s.trims},
         "controller": {"p_e": cmd.p_e, "h_e": cmd.h_e, "hold": cmd.hold},
+        "navigation": navigation_message(s.navigation),
         "command": {"v": cmd.v, "omega": cmd.omega, "left_rad_s": left, "right_rad_s": right},
         "drives": drive_state(s.status),
         "pose": None if s.fix is None else {"x": s.fix.x, "y": s.fix.y, "h_c": s.fix.heading,

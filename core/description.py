@@ -134,12 +134,16 @@ class RobotDescription:
     laser: Mounted
     laser_fov: tuple[float, float]  # rad
     stargazer: Mounted
+    # [vfh], [localisation], [waypoints]: read (and checked) by core.navigation_config, whose loaders
+    # need the geometry above; the navigation's modules import this one, so it cannot call them
+    navigation: dict[str, Section]
 
 
 REACH = 5.0  # m: a part's place on the robot, or a link's length, is within a few metres
 ANGLE = 360.0  # deg: an angle in the description is within a turn either way
 VARIANCE = 1e6  # the EKF's noise variances: beyond, its covariance arithmetic loses all precision
 RATE = 10_000.0  # Hz: a sensor's or the control loop's rate
+NAVIGATION_TABLES = ("vfh", "localisation", "waypoints")
 
 
 def wrap_pi(angle: float) -> float:
@@ -289,8 +293,9 @@ def load(path: str | Path = DEFAULT_PATH) -> RobotDescription:
     ss = top.table("stargazer")
     stargazer = Mounted(_place(ss, "xyz"))
     ss.finish()
+    navigation = {name: top.table(name) for name in NAVIGATION_TABLES}
     top.finish()
 
     return RobotDescription(str(path), linkage, kinect, imu_hz, enc_hz, enc_res, user, outputs, ekf,
                             control, base, motor, laser, (math.radians(fov[0]), math.radians(fov[1])),
-                            stargazer)
+                            stargazer, navigation)

@@ -1,33 +1,25 @@
-"""The navigation's parameters (core/data/navigation.toml) with the robot description's geometry."""
+"""The navigation's parameters: the robot description's [vfh], [localisation] and [waypoints] tables
+(core/data/robot.toml), with its geometry (the robot's radius, the laser's mounting, the turn-rate limit)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 
-from core.config import Section
 from core.description import RobotDescription
-from core.description import load as load_description
 from core.localisation import LocalisationParams
 from core.vfh import VfhParams
-from core.waypoints import WaypointParams
-
-DEFAULT_PATH = Path(str(resources.files("core") / "data" / "navigation.toml"))
+from core.waypoints import Following
 
 
 @dataclass(frozen=True)
 class NavigationConfig:
     vfh: VfhParams
     localisation: LocalisationParams
-    waypoints: WaypointParams
+    following: Following
 
     @classmethod
-    def load(cls, path: str | Path = DEFAULT_PATH,
-             description: RobotDescription | None = None) -> NavigationConfig:
-        top = Section.load(path)
-        cfg = cls(VfhParams.from_section(top.table("vfh"), description or load_description()),
-                  LocalisationParams.from_section(top.table("localisation")),
-                  WaypointParams.from_section(top.table("waypoints")))
-        top.finish()
-        return cfg
+    def from_description(cls, desc: RobotDescription) -> NavigationConfig:
+        """Raises core.config.ConfigError naming the description's file and the key."""
+        n = desc.navigation
+        return cls(VfhParams.from_section(n["vfh"], desc), LocalisationParams.from_section(n["localisation"]),
+                   Following.from_section(n["waypoints"]))

@@ -13,28 +13,45 @@ from core.odometry import Pose2
 
 
 @dataclass(frozen=True)
+class Following:
+    """How the robot follows any course (the robot description's [waypoints])."""
+
+    reach_radius: float  # m
+    speed: float  # m/s, the forward speed asked for on the way (VFH+'s limits may lower it)
+
+    @classmethod
+    def from_section(cls, sec: Section) -> Following:
+        f = cls(sec.number("reach_radius", min=0.01, max=10.0), sec.number("speed", min=0.0, max=3.0))  # m/s
+        sec.finish()
+        return f
+
+
+@dataclass(frozen=True)
 class WaypointParams:
     points: tuple[tuple[float, float], ...]  # m, world frame (the landmark map's)
     reach_radius: float  # m
     laps: int
-    speed: float  # m/s, the forward speed asked for on the way (VFH+'s limits may lower it)
+    speed: float  # m/s
 
     @classmethod
-    def from_section(cls, sec: Section) -> WaypointParams:
-        raw = sec.raw("points")
-        if not isinstance(raw, list) or not raw:
-            raise sec.error("points", "expected a list of [x, y] pairs")
-        points = []
-        for i, pt in enumerate(raw):
-            if (not isinstance(pt, list) or len(pt) != 2
-                    or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pt)
-                    or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in pt)):  # m: a building
-                raise sec.error("points", f"point {i}: expected [x, y] in metres, got {pt!r}")
-            points.append((float(pt[0]), float(pt[1])))
-        p = cls(tuple(points), sec.number("reach_radius", min=0.01, max=10.0),
-                sec.integer("laps", min=1, max=1000), sec.number("speed", min=0.0, max=3.0))  # m/s
-        sec.finish()
-        return p
+    def course(cls, points: tuple[tuple[float, float], ...], laps: int,
+               following: Following) -> WaypointParams:
+        return cls(points, following.reach_radius, laps, following.speed)
+
+
+def points(sec: Section, name: str) -> tuple[tuple[float, float], ...]:
+    """A non-empty list of [x, y] pairs (m, world)."""
+    raw = sec.raw(name)
+    if not isinstance(raw, list) or not raw:
+        raise sec.error(name, "expected a list of [x, y] pairs")
+    out = []
+    for i, pt in enumerate(raw):
+        if (not isinstance(pt, list) or len(pt) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pt)
+                or not all(math.isfinite(v) and abs(v) <= 1000.0 for v in pt)):  # m: a building
+            raise sec.error(name, f"point {i}: expected [x, y] in metres, got {pt!r}")
+        out.append((float(pt[0]), float(pt[1])))
+    return tuple(out)
 
 
 @dataclass(frozen=True)

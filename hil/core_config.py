@@ -16,7 +16,7 @@ from typing import Any
 
 from core import description
 from hil.devices import DEVICES
-from hil.rig import Rig
+from hil.rig import Rig, Scenario
 
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
 
@@ -36,7 +36,17 @@ def core_config(rig: Rig) -> dict[str, Any]:
                          "master_timeout": max(10.0, spec.core_timeout)}
     if rig.telemetry is not None:
         cfg["telemetry"] = {"socket": str(rig.telemetry.path)}
+    cfg["navigation"] = navigation_table(rig.scenario)
     return cfg
+
+
+def navigation_table(scenario: Scenario) -> dict[str, Any]:
+    """The core's [navigation]: the scenario's mode, and its course in the waypoints mode (the core
+    refuses a course in any other)."""
+    table: dict[str, Any] = {"mode": scenario.mode}
+    if scenario.mode == "waypoints":
+        table |= {"waypoints": [[float(x), float(y)] for x, y in scenario.waypoints], "laps": scenario.laps}
+    return table
 
 
 def core_env(rig: Rig) -> dict[str, str]:

@@ -14,6 +14,7 @@ The world is not simulated: what the devices saw is in their bytes.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,7 +47,14 @@ class ReplayWorld:
         return None
 
 
-REPLAY = Scenario("replay", lambda spec: ScriptedPolicy([]), lambda t: (0.0, 0.0))
+def replay_scenario(recording: Recording) -> Scenario:
+    """No user and no scripted drive; the core's [navigation] as the recorded run's ("run" metadata; a
+    recording from before it was recorded is a lead-mode run's)."""
+    run = recording.metadata.get("run", {})
+    waypoints = json.loads(run.get("waypoints", "[]"))
+    return Scenario("replay", lambda spec: ScriptedPolicy([]), lambda t: (0.0, 0.0),
+                    mode=run.get("mode", "lead"), waypoints=tuple((float(x), float(y)) for x, y in waypoints),
+                    laps=int(run.get("laps", "1")))
 
 
 class ReplayStage:
@@ -69,7 +77,7 @@ class ReplayStage:
 
 def replay_rig(spec: RigSpec, recording: Recording, workdir: Path, mcap: Path) -> Rig:
     """A lockstep rig that plays `recording` back (attach a core, then `run`)."""
-    return Rig(spec, REPLAY, workdir, mcap, lambda desc: ReplayStage(spec, recording))
+    return Rig(spec, replay_scenario(recording), workdir, mcap, lambda desc: ReplayStage(spec, recording))
 
 
 @dataclass(frozen=True)

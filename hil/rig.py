@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import json
 import math
 import time
 from collections.abc import Callable
@@ -126,7 +127,9 @@ class Rig:
                                        "rig": spec.file, "floor": spec.floor,
                                        "clock": "realtime" if spec.realtime else "lockstep",
                                        "emulated": " ".join(n for n in spec.devices if spec.emulated(n)),
-                                       "long_slice": self.slice_refused or f"{LONG_SLICE * 1e3:g} ms"})
+                                       "long_slice": self.slice_refused or f"{LONG_SLICE * 1e3:g} ms",
+                                       "mode": scenario.mode, "waypoints": json.dumps(scenario.waypoints),
+                                       "laps": str(scenario.laps)})
         # The fault schedule is data, recorded with the run (none yet: the fault campaign comes later).
         self.recorder.json("/faults/schedule", 0.0, {"faults": []})
 

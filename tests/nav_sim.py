@@ -20,12 +20,14 @@ from core.localisation import Fix, Localiser
 from core.navigation_config import NavigationConfig
 from core.odometry import Pose2, WheelOdometry, arc
 from core.vfh import VfhPlus
-from core.waypoints import WaypointFollower
+from core.waypoints import WaypointFollower, WaypointParams
+from hil.scenarios import paper_test_2
 from pybullet_world.lab import CYLINDER_HEIGHT, CYLINDER_RADIUS, CYLINDERS
 from pybullet_world.raycast import Scene, planar_directions
 
 DESC = description.load()
-NAV = NavigationConfig.load(description=DESC)
+NAV = NavigationConfig.from_description(DESC)
+COURSE = WaypointParams.course(paper_test_2.WAYPOINTS, paper_test_2.LAPS, NAV.following)  # test 2
 GEOMETRY = WheelGeometry.from_description(DESC)
 LASER_ANGLES = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.25))  # 721 steps of the UTM-30LX
 LASER_PERIOD = 0.025  # s
@@ -88,7 +90,7 @@ def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: floa
     counts = [0.0, 0.0]  # true motor increments of each wheel
     counts_per_m = GEOMETRY.gear_ratio * GEOMETRY.encoder_counts / (2 * math.pi * GEOMETRY.wheel_radius)
     localiser = Localiser(NAV.localisation)
-    follower = WaypointFollower(NAV.waypoints)
+    follower = WaypointFollower(COURSE)
     nav = VfhController(control, Gains(speed=1.0, turn=1.5), VfhPlus(NAV.vfh))
     out = Run(localiser=localiser, follower=follower)
     v = w = 0.0
@@ -123,9 +125,9 @@ def run_course(seed: int = 0, *, alignment_xy: float = 0.06, alignment_deg: floa
             before = len(follower.reached)
             bearing = follower.update(world)
             for reached in follower.reached[before:]:
-                goal = NAV.waypoints.points[reached.index]
+                goal = COURSE.points[reached.index]
                 out.reached_truth.append(math.hypot(truth.x - goal[0], truth.y - goal[1]))
-            cmd = nav.waypoint(bearing, localiser.transform(), NAV.waypoints.speed, odo, ranges, LASER_ANGLES)
+            cmd = nav.waypoint(bearing, localiser.transform(), COURSE.speed, odo, ranges, LASER_ANGLES)
             out.estimate.append(world)
             out.truth.append(truth)
             out.clearance.append(clearance(truth.x, truth.y))

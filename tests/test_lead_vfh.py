@@ -19,7 +19,7 @@ from core.vfh import VfhPlus
 
 DESC = description.load()
 CONTROL = DESC.control
-NAV = NavigationConfig.load(description=DESC)
+NAV = NavigationConfig.from_description(DESC)
 GAINS = Gains(speed=1.0, turn=1.5)
 ANGLES = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.25))
 NO_ECHO = np.full(ANGLES.size, np.inf)

@@ -19,7 +19,7 @@ from core.odometry import INT32, Pose2, WheelOdometry, arc, count_delta
 
 DESC = description.load()
 GEOMETRY = WheelGeometry.from_description(DESC)
-PARAMS = NavigationConfig.load(description=DESC).localisation
+PARAMS = NavigationConfig.from_description(DESC).localisation
 DT = 1.0 / DESC.control.rate_hz
 COUNTS_PER_M = GEOMETRY.gear_ratio * GEOMETRY.encoder_counts / (2 * math.pi * GEOMETRY.wheel_radius)
 

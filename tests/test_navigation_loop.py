@@ -7,7 +7,7 @@ from __future__ import annotations
 import statistics
 
 import pytest
-from nav_sim import NAV, run_course
+from nav_sim import COURSE, run_course
 
 
 @pytest.mark.slow
@@ -15,13 +15,13 @@ from nav_sim import NAV, run_course
 def test_the_course_twice_without_collision(seed: int) -> None:
     run = run_course(seed)
     assert run.follower is not None and run.localiser is not None
-    points = len(NAV.waypoints.points)
+    points = len(COURSE.points)
     reached = [(r.lap, r.index) for r in run.follower.reached]
-    assert reached == [(lap, i) for lap in range(NAV.waypoints.laps) for i in range(points)]
+    assert reached == [(lap, i) for lap in range(COURSE.laps) for i in range(points)]
     errors = run.errors()
     assert max(errors) < 0.1  # the localiser against the truth
     # reached on the estimate within the radius: the truth is within it plus the estimate's error
-    assert all(d <= NAV.waypoints.reach_radius + max(errors) for d in run.reached_truth)
+    assert all(d <= COURSE.reach_radius + max(errors) for d in run.reached_truth)
     assert min(run.clearance) > 0.0  # the robot's disc never touched a cylinder
     jumps, steps = run.fix_jumps(), run.estimate_steps()
     assert max(steps) < max(jumps) / 4  # the fixes' cuts blended in, not stepped

@@ -14,14 +14,14 @@ from hypothesis import strategies as st
 from core import description
 from core.config import ConfigError
 from core.description import wrap_pi
-from core.navigation_config import DEFAULT_PATH, NavigationConfig
+from core.navigation_config import NavigationConfig
 from core.odometry import Pose2
 from core.vfh import VfhPlus, binary_histogram, masked_histogram, primary_histogram, select
 from core.vfh_grid import CertaintyGrid
 from pybullet_world.raycast import Scene, planar_directions
 
 DESC = description.load()
-P = NavigationConfig.load(description=DESC).vfh
+P = NavigationConfig.from_description(DESC).vfh
 N = P.n_sectors
 ANGLES = np.radians(np.arange(-90.0, 90.0 + 1e-9, 0.25))
 NO_ECHO = np.full(ANGLES.size, np.inf)
@@ -206,17 +206,19 @@ def test_a_scan_marks_its_echo_and_clears_the_cells_before_it() -> None:
 
 
 def test_the_parameters_name_file_and_key(tmp_path: Path) -> None:
-    text = DEFAULT_PATH.read_text()
-    bad = tmp_path / "nav.toml"
-    bad.write_text(text.replace("mu_target = 5.0", "mu_target = 3.0"))
-    with pytest.raises(ConfigError, match=r"vfh\.mu_target"):
-        NavigationConfig.load(bad, DESC)
-    bad.write_text(text.replace("[vfh]", "[vfh]\nsectors = 3"))
+    text = description.DEFAULT_PATH.read_text()
+    bad = tmp_path / "robot.toml"
+
+    def load(changed: str) -> None:
+        bad.write_text(changed)
+        NavigationConfig.from_description(description.load(bad))
+
+    with pytest.raises(ConfigError, match=r"robot\.toml: vfh\.mu_target"):
+        load(text.replace("mu_target = 5.0", "mu_target = 3.0"))
     with pytest.raises(ConfigError, match=r"vfh\.sectors: unknown key"):
-        NavigationConfig.load(bad, DESC)
-    bad.write_text(text.replace("sector_deg = 5.0", "sector_deg = 7.0"))
+        load(text.replace("[vfh]", "[vfh]\nsectors = 3"))
     with pytest.raises(ConfigError, match=r"vfh\.sector_deg: must divide 360"):
-        NavigationConfig.load(bad, DESC)
+        load(text.replace("sector_deg = 5.0", "sector_deg = 7.0"))
     assert (P.cells, N, P.enlarged) == (31, 72, 0.5)  # the paper's 3 x 3 m window, 0.4 m + 0.1 m
 
 

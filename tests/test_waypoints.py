@@ -8,16 +8,20 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from core import description
 from core.navigation_config import NavigationConfig
 from core.odometry import Pose2
 from core.waypoints import WaypointFollower, WaypointParams
+from hil.scenarios import paper_test_2
 
-COURSE = NavigationConfig.load().waypoints
+FOLLOWING = NavigationConfig.from_description(description.load()).following
+COURSE = WaypointParams.course(paper_test_2.WAYPOINTS, paper_test_2.LAPS, FOLLOWING)
 
 
 def test_the_paper_course() -> None:
-    assert COURSE.points == ((1.0, 1.5), (1.0, 4.5), (4.0, 4.5), (4.0, 1.5))  # sec. 4.2, test 2
-    assert (COURSE.reach_radius, COURSE.laps) == (0.3, 2)
+    assert paper_test_2.SCENARIO.waypoints == ((1.0, 1.5), (1.0, 4.5), (4.0, 4.5), (4.0, 1.5))  # sec. 4.2
+    assert paper_test_2.SCENARIO.laps == 2
+    assert (COURSE.reach_radius, COURSE.speed) == (0.3, 0.3)
 
 
 @given(st.lists(st.tuples(st.floats(-10, 10), st.floats(-10, 10)), min_size=1, max_size=6),

@@ -46,13 +46,15 @@ class DriveError(DeviceError):
 
 @dataclass(frozen=True)
 class Feedback:
-    """The last TPDO data of a drive. `stamp` counts the TPDO1 frames received (detects staleness)."""
+    """The last TPDO data of a drive. `stamp` counts the TPDO1 frames received (detects staleness),
+    `positions` the TPDO2 frames (position and torque; 0: no position yet)."""
 
     statusword: int
     velocity: int  # increments/s
     position: int  # increments
     torque: int  # thousandths of rated torque
     stamp: int
+    positions: int = 0
 
     @property
     def state(self) -> str:
@@ -93,13 +95,13 @@ class Cia402Client:
         with self._lock:
             f = self._feedback
             self._feedback = Feedback(int(pdo["Statusword"].raw), int(pdo["Velocity actual value"].raw),
-                                      f.position, f.torque, f.stamp + 1)
+                                      f.position, f.torque, f.stamp + 1, f.positions)
 
     def _on_tpdo2(self, pdo: Any) -> None:
         with self._lock:
             f = self._feedback
             self._feedback = Feedback(f.statusword, f.velocity, int(pdo["Position actual value"].raw),
-                                      int(pdo["Torque actual value"].raw), f.stamp)
+                                      int(pdo["Torque actual value"].raw), f.stamp, f.positions + 1)
 
     @property
     def heartbeats(self) -> int:

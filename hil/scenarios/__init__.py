@@ -3,6 +3,6 @@
 from __future__ import annotations
 
 from hil.rig import Scenario
-from hil.scenarios import walk
+from hil.scenarios import paper_test_2, walk
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (walk.SCENARIO,)}
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in (walk.SCENARIO, paper_test_2.SCENARIO)}
