@@ -1,8 +1,9 @@
 """The lead controller of eq. 22-23: the lead's outputs -> forward speed v and yaw rate ω, within limits.
 
 p_e = (p_d + O_S) - O_D (eq. 23) and h_e = (h_vfh + O_T') - h_c (eq. 22). Decisions:
-- VFH+ is not in the core yet and there is no goal, so h_vfh := h_c: h_e = O_T', the user's turn command
-  steers relative to the current heading (a yaw-rate demand), and the StarGazer's h_c is not needed.
+- Without obstacles h_vfh := h_c: h_e = O_T', the user's turn command steers relative to the current
+  heading (a yaw-rate demand), and the StarGazer's h_c is not needed. The core runs eq. 22 with VFH+
+  (core/lead_vfh.py, which equals `step` in free space and uses these ramps); `step` is that reference.
 - Sign: eq. 20's O_T = θ_H - π/2 is positive for a hand moved to the user's right; the user faces the
   robot's travel, so that is the robot's right, a clockwise turn: O_T' = -O_T against the CCW-positive yaw.
 - v = K_v p_e and ω = K_h h_e, then limited: 0 <= v <= max_speed (decision: never backwards, since the

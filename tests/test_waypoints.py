@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -33,7 +34,9 @@ def test_driving_at_each_bearing_visits_every_point_in_order(points: list[tuple[
     f = WaypointFollower(WaypointParams(tuple(points), radius, laps, 0.3))
     pose = Pose2(20.0, 20.0, 0.0)
     step = radius * (1.0 - approach) + 1e-3  # never jumps over the reach disc
-    for _ in range(100000):
+    legs = [(20.0, 20.0), *points * laps]
+    length = sum(math.dist(a, b) for a, b in itertools.pairwise(legs))
+    for _ in range(int(length / step) + 10):  # straight at each point: never more steps than the path
         bearing = f.update(pose)
         if bearing is None:
             break
