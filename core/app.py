@@ -1,4 +1,4 @@
-"""The core's production loop: devices -> one time base -> fusion, tracker, outputs -> controller -> drives.
+"""The core's production loop: devices -> one time base -> fusion, tracker, outputs -> navigation -> drives.
 
 Threads: one reader per device (core.readers) hands device-stamped samples to this main thread, which
 maps them onto the encoder board's clock (core.timebase), holds them in timestamp order and runs control
@@ -372,6 +372,7 @@ class CoreApp:
         trims_ok = [self.rules.press_trim(hand, skel) for _ in range(self.latest.trims)]
         self.latest.trims = 0
         out = self.rules.compute(hand, skel)
+        self.drives.await_feedback()  # the answers to the previous SYNC: the odometry's sample
         before = self.drives.status()
         nav = self.nav.step(t, before.left, before.right, out, self._hold(out, before.ok))
         cmd = Command(nav.v, nav.omega, nav.p_e, nav.h_e, nav.hold)

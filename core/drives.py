@@ -7,6 +7,10 @@ quick stop of both drives until `recover()`:
 - an EMCY from either drive -> quick stop both, report the code; the drive itself is in FAULT;
 - no TPDO feedback from a drive for more than `feedback_cycles` cycles (frames lost or corrupted) ->
   the same;
+- each cycle first waits up to `feedback_wait` (wall clock) for both drives' answers to the previous
+  SYNC (`await_feedback`): on CAN they come within a millisecond, so the cycle reads the feedback of
+  SYNC k-1 whatever the CAN thread's scheduling (a lockstep rig, which decides when they come, writes a
+  longer bound); a drive that does not answer costs each cycle the bound until its watchdog trips;
 - decision: no automatic fault reset. `recover()` (the operator's or controller's decision) resets
   faults (CiA 402 transition 15) and walks both drives back to OPERATION ENABLED.
 """
@@ -14,6 +18,7 @@ quick stop of both drives until `recover()`:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -70,6 +75,7 @@ class DifferentialDrives:
     def __init__(self, network: canopen.Network, eds: str | Path, geometry: WheelGeometry, *,
                  left_node: int = 1, right_node: int = 2, left_sign: int = 1, right_sign: int = -1,
                  heartbeat_ms: int = 50, heartbeat_timeout: float = 0.2, feedback_cycles: int = 5,
+                 feedback_wait: float = 0.005,
                  sdo_timeout: float = SDO_TIMEOUT) -> None:
         """`*_sign`: +1 if the drive's positive direction drives its wheel forward. Decision: the right
         motor is mounted mirrored (-1), as on most differential bases."""
@@ -81,6 +87,8 @@ class DifferentialDrives:
         self.heartbeat_ms = heartbeat_ms
         self.heartbeat_timeout = heartbeat_timeout
         self.feedback_cycles = feedback_cycles
+        self.feedback_wait = feedback_wait
+        self._answered: tuple[int, int] | None = None  # each drive's TPDO2 count when the last SYNC went
         self.fault: str | None = None
         self._seen: dict[int, tuple[int, float]] = {}  # node -> (heartbeat count, core time it changed)
         self._fed: dict[int, tuple[int, int]] = {}  # node -> (TPDO1 count, cycles since it changed)
@@ -101,6 +109,8 @@ class DifferentialDrives:
             heartbeat_ms=sec.integer("heartbeat_ms", 50, min=1, max=500),
             heartbeat_timeout=sec.number("heartbeat_timeout", 0.2, min=0.002, max=1.0),
             feedback_cycles=sec.integer("feedback_cycles", 5, min=1, max=50),  # 1 s at 50 Hz
+            # s of wall clock: a lockstep rig's CAN thread may be starved; beyond 2 s the rig gives up
+            feedback_wait=sec.number("feedback_wait", 0.005, min=0.0, max=2.0),
             # s: a lockstep rig's starved emulator may answer late; beyond a minute nothing will answer
             sdo_timeout=sec.number("sdo_timeout", SDO_TIMEOUT, min=0.001, max=60.0))
         if settings["heartbeat_timeout"] <= settings["heartbeat_ms"] / 1000.0:
@@ -175,6 +185,17 @@ class DifferentialDrives:
                                   f"({EMCY_NAMES.get(code, 'unknown')}), error register 0x{register:02X}")
                     return
 
+    def await_feedback(self) -> None:
+        """Before a cycle reads the feedback: wait up to `feedback_wait` for both drives' TPDO2 answering
+        the previous cycle's SYNC (none while stopped by a fault, or before the first SYNC)."""
+        if self._answered is None or self.fault is not None:
+            return
+        deadline = time.monotonic() + self.feedback_wait  # wall clock: a bound on the bus's answer
+        for c, seen in zip(self.clients, self._answered, strict=True):
+            if not c.wait_positions(seen, max(deadline - time.monotonic(), 0.0)):
+                break  # late or lost: the feedback watchdog counts it
+        self._answered = None
+
     def cycle(self, t: float, v: float, omega: float) -> DriveStatus:
         """One control cycle at core time t: set-points for (v, ω) (or quick stop), then SYNC."""
         self._check(t)
@@ -182,6 +203,7 @@ class DifferentialDrives:
         if self.fault is None:
             for c, w, s in zip(self.clients, (left_w, right_w), self.signs, strict=True):
                 c.send_setpoint(ENABLE_OPERATION, s * self.geometry.counts_per_s(w))
+            self._answered = (self.left.feedback.positions, self.right.feedback.positions)
             self.network.sync.transmit()
         else:
             self.stop()

@@ -73,6 +73,7 @@ class Cia402Client:
         network.add_node(self.node)
         self.transition_polls = transition_polls  # SDO reads of 0x6041 before a transition is refused
         self._lock = threading.Lock()
+        self._positions = threading.Condition(self._lock)  # notified at each TPDO2
         self._feedback = Feedback(0, 0, 0, 0, 0)
         self._heartbeats = 0
         self._bootup = threading.Event()
@@ -102,6 +103,7 @@ class Cia402Client:
             f = self._feedback
             self._feedback = Feedback(f.statusword, f.velocity, int(pdo["Position actual value"].raw),
                                       int(pdo["Torque actual value"].raw), f.stamp, f.positions + 1)
+            self._positions.notify_all()
 
     @property
     def heartbeats(self) -> int:
@@ -112,6 +114,11 @@ class Cia402Client:
     def feedback(self) -> Feedback:
         with self._lock:
             return self._feedback
+
+    def wait_positions(self, after: int, timeout: float) -> bool:
+        """Wait up to `timeout` s (wall clock) for a TPDO2 beyond the `after`-th; whether one came."""
+        with self._positions:
+            return self._positions.wait_for(lambda: self._feedback.positions > after, timeout)
 
     def take_emcy(self) -> list[tuple[int, int]]:
         with self._lock:
