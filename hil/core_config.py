@@ -34,9 +34,6 @@ def core_config(rig: Rig) -> dict[str, Any]:
         # devices', decides how long the wall clock sees the master silent
         cfg["timing"] = {"startup_timeout": spec.core_startup_timeout,
                          "master_timeout": max(10.0, spec.core_timeout)}
-        # the drives' answers to a SYNC are on the core's socket before the next cycle's sensor bytes;
-        # its CAN thread takes them in whenever it is scheduled: the cycle waits for them (wall clock)
-        cfg["drives"]["feedback_wait"] = min(1.0, spec.core_timeout / 2.0)
     if rig.telemetry is not None:
         cfg["telemetry"] = {"socket": str(rig.telemetry.path)}
     cfg["navigation"] = navigation_table(rig.scenario)

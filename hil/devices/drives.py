@@ -27,6 +27,7 @@ from pybullet_world import truth
 NAME = "drives"
 NODES = (1, 2)  # left, right (docs/can.md)
 LOCKSTEP_SDO_TIMEOUT = 10.0  # s of wall clock: the core's wait for an SDO reply in a lockstep rig
+LOCKSTEP_FEEDBACK_WAIT = 1.0  # s of wall clock: a cycle's wait for the answers to the last SYNC
 
 
 def drive_loads(t: truth.WheelsTruth) -> tuple[float, float]:
@@ -211,6 +212,9 @@ class Drives(Device):
             # a drive's SDO reply comes when the rig has stepped to it: a loaded host held it past the
             # core's 0.5 s default, and canopen's second request changed the frames on the bus
             table["sdo_timeout"] = LOCKSTEP_SDO_TIMEOUT
+            # the answers to a SYNC are on the core's socket before the next cycle's sensor bytes, taken
+            # in whenever its CAN thread is scheduled: each cycle waits for them (docs/core-app.md)
+            table["feedback_wait"] = LOCKSTEP_FEEDBACK_WAIT
         return NAME, table
 
 
