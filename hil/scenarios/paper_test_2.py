@@ -12,7 +12,7 @@ from pybullet_world.policy import ScriptedPolicy, UserPolicy
 
 WAYPOINTS = ((1.0, 1.5), (1.0, 4.5), (4.0, 4.5), (4.0, 1.5))  # m, the lab's frame (the landmark map's)
 LAPS = 2
-DURATION = 400.0  # s of world time: both laps took 150-330 s on the rig (docs/navigation.md)
+DURATION = 400.0  # s of world time: both laps took 297 s on the rig (docs/navigation.md)
 
 
 def policy(spec: RigSpec) -> UserPolicy:
