@@ -1,6 +1,7 @@
 """A device falls silent in a lockstep run with the core (issue 15): the rig runs time on while the core
-waits for the silent stream, the core declares it lost after timing.stream_timeout of its master's
-time and holds the robot, and the run replays without a divergence."""
+waits for the silent stream, the core goes on without it after timing.stream_wait and declares it lost
+after timing.stream_timeout of its master's time (the IMU: the hand from the linkage alone), and the
+run replays without a divergence."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from hil.recording import reader
 
 
 @pytest.mark.slow
-def test_a_pulled_imu_cable_is_a_lost_stream_and_a_hold_and_replays_the_same(tmp_path: Path) -> None:
+def test_a_pulled_imu_cable_is_a_lost_stream_the_lead_goes_on_without(tmp_path: Path) -> None:
     env = tmp_path / "rig.toml"
     env.write_text(rigfile.DEFAULT_PATH.read_text()
                    + '[[faults]]\nkind = "serial.unplug"\ntarget = "mti"\nstart = 1.0\nduration = 0.8\n')
@@ -30,9 +31,12 @@ def test_a_pulled_imu_cable_is_a_lost_stream_and_a_hold_and_replays_the_same(tmp
     lost = [e for e in rec.events if e["event"] == "stream_lost"]
     back = [e for e in rec.events if e["event"] == "stream_back"]
     assert [e["stream"] for e in lost] == ["imu"] and [e["stream"] for e in back] == ["imu"]
-    held = [c["t"] - first["first"] for c in rec.cycles if c["controller"]["hold"] == "stream_lost:imu"]
-    # from 1.0 s + the 0.5 s stream timeout to about when the MTi's samples are back (1.8 s)
-    assert held and 1.45 < held[0] < 1.6 and 1.75 < held[-1] < 1.9
+    # from 1.0 s + the 0.5 s stream timeout to about when the MTi's samples are back (1.8 s): the hand from
+    # the linkage alone, flagged, and the robot goes on leading (the IMU holds nothing)
+    alone = [c for c in rec.cycles if c["ekf"]["health"]["mode"] == "update_only"]
+    t = [c["t"] - first["first"] for c in alone]
+    assert t and 1.0 < t[0] < 1.1 and 1.75 < t[-1] < 1.9
+    assert not any(c["controller"]["hold"] for c in alone) and max(c["command"]["v"] for c in alone) > 0.02
     argv = lead_hil("replay", str(tmp_path / "walk-seed0.mcap"))
     done = subprocess.run(argv, capture_output=True, text=True, timeout=600, env=project_env())
     assert done.returncode == 0 and "no divergence" in done.stdout, done.stdout + done.stderr

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core import description
-from core.app import NEEDED_FOR_MOTION
+from core.navigation import NEEDED_FOR_MOTION
 from core.timebase import MASTER
 from hil.devices import DEVICES
 from hil.scenarios.reactions import Reaction
@@ -45,12 +45,13 @@ LINE_LOST = ("serial.unplug", "serial.baud", "mti.reset", "encoders.reset")  # i
 
 
 def stream_lost(device: str) -> Safe:
-    """The device's stream stops: the master's stops the cycles; one the core needs to move (core.app's
-    NEEDED_FOR_MOTION) is a hold once it is declared lost; any other is tolerated."""
+    """The device's stream stops: the master's stops the cycles; one the core needs to move in lead mode
+    (core.navigation's NEEDED_FOR_MOTION) is a hold once it is declared lost; any other is tolerated (the
+    IMU's: the hand from the linkage alone, flagged)."""
     stream = DEVICES[device].stream
     if stream == MASTER:
         return MASTER_LOST
-    if stream in NEEDED_FOR_MOTION:
+    if stream in NEEDED_FOR_MOTION["lead"]:  # the campaign's scenarios lead
         return Safe((f"stream_lost:{stream}",), STREAM_LOST, why=f"the core cannot move without its {stream}")
     return TOLERATED
 
