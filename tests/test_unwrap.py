@@ -56,3 +56,20 @@ def test_forget_starts_a_new_stream_keeping_the_count() -> None:
     assert u((1 << 24) - 10) == ((1 << 24) - 10, 0) and u(15) == ((1 << 24) + 15, 25)
     u.forget()
     assert u(40) == ((1 << 24) + 40, 0)  # a new stream: no gap to the last, the wrap kept
+
+
+@given(st.integers(0, (1 << BITS) - 1), steps, st.integers(BOUND + 1, 20 * BOUND), steps)
+def test_a_gap_in_the_stream_is_counted_as_the_time_that_passed(start: int, before: list[int], gap: int,
+                                                                after: list[int]) -> None:
+    """The laser's cable pulled for a second while its timer ran on: the stamps after it are the time
+    that passed, not a restart (before: one period, and every later scan 1 s in the past)."""
+    u, raw, total = Unwrap(BITS, BOUND, max_gap=20 * BOUND), start, start
+    u(raw)
+    for s in before:
+        raw, total = (raw + s) % (1 << BITS), total + s
+        u(raw)
+    raw, total = (raw + gap) % (1 << BITS), total + gap
+    assert u(raw) is None  # one value alone could be a bad one
+    for s in after:
+        raw, total = (raw + s) % (1 << BITS), total + s
+        assert u(raw) == (total, s)

@@ -38,6 +38,7 @@ NO_OBJECT = 1  # the UTM-30LX's error value for "no object in range"; reported a
 # Two scans more than this apart on the sensor's timer are not a gap in the stream but a jump of the
 # timer (one bad stamp, or a reset): 40 scans in a row would have to be lost for a real gap this long.
 TIME_JUMP_MS = 1000
+GAP_MS = 60_000  # a confirmed forward jump up to this is a gap in the stream (its timer ran on), counted
 PP_KEYS = ("DMIN", "DMAX", "ARES", "AMIN", "AMAX", "AFRT", "SCAN")  # the PP parameters the driver uses
 
 
@@ -106,7 +107,7 @@ class HokuyoLaser:
         self.params: dict[str, int] = {}
         self.measure: Measure | None = None
         self._queue: list[Reply | Scan] = []
-        self._clock = Unwrap(24, TIME_JUMP_MS)  # the sensor's ms timer
+        self._clock = Unwrap(24, TIME_JUMP_MS, GAP_MS)  # the sensor's ms timer
         self._angles: tuple[Measure, NDArray[np.float64]] | None = None  # the last measure's, computed once
 
     @classmethod

@@ -1,10 +1,12 @@
 """A device's wrapping counter (a timer, a sequence number) made monotonic, with a plausibility bound:
 only a step of at most `max_step` is taken as the counter going on (across a wrap if need be).
 
-A larger step is a jump: one bad value, or the device restarted its counter. One value cannot tell
-which, so it is refused (None); if the next value follows on from it, the counter did jump, and the
-count goes on `resume` after the last good value, so it stays monotonic; if the next follows on from
-the last good value instead, the refused one was bad. Without the bound, a value one tick below the
+A larger step is a jump: one bad value, a gap in the stream (a cable pulled while the device's timer
+ran on), or the device restarted its counter. One value cannot tell which, so it is refused (None); if
+the next value follows on from it, the counter did jump: a forward step of at most `max_gap` was a gap,
+counted as it is (the time that passed), a larger one a restart, and the count goes on `resume` after
+the last good value, so it stays monotonic; if the next follows on from the last good value instead,
+the refused one was bad. Without the bound, a value one tick below the
 last reads as a whole wrap ahead (2^24 ms = 4.7 h for the laser's timer).
 """
 
@@ -12,9 +14,10 @@ from __future__ import annotations
 
 
 class Unwrap:
-    def __init__(self, bits: int, max_step: int) -> None:
+    def __init__(self, bits: int, max_step: int, max_gap: int = 0) -> None:
         self.mod = 1 << bits
         self.max_step = max_step
+        self.max_gap = max_gap
         self.total = 0
         self.last: int | None = None
         self._base = 0  # added to the first value after forget()
@@ -38,7 +41,8 @@ class Unwrap:
             if jump is None or (raw - jump) % self.mod > self.max_step:
                 self._jump = raw
                 return None
-            self.total += resume  # where the refused value, now confirmed, is counted
+            gap = (jump - self.last) % self.mod
+            self.total += gap if gap <= self.max_gap else resume  # where the confirmed jump is counted
             step = (raw - jump) % self.mod
         self.last, self._jump = raw, None
         self.total += step

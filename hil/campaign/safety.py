@@ -33,15 +33,19 @@ class Safe:
 
 TOLERATED = Safe((), why="the core goes on with what it still gets; no motion it cannot see")
 KINECT_LOST = Safe(("no_skeleton", "stream_lost:kinect"), SKELETON_GONE, why="no user: no distance")
-MASTER_LOST = Safe(("drives_not_enabled",), 0.1 + 2 * CYCLE,
-                   why="no time base, no cycle, no command: the drives' SYNC watchdog stops them")
+MASTER_LOST = Safe(("stream_lost:encoders", "drives_not_enabled"), 0.1 + 2 * CYCLE, latched=True,
+                   why="no time base, no cycle, no command: the core holds, or the drives' SYNC watchdog "
+                       "stops them (their fault stays)")
+BOARD_RESET = Safe(("not_started", "stream_lost:encoders", "drives_not_enabled"), 0.1 + 2 * CYCLE,
+                   latched=True, why="the board's clock and its start button's count begin again: the lead "
+                                     "waits for its start")
 DRIVE_LOST = Safe(("drives_not_enabled",), HEARTBEAT_LOST, latched=True,
                   why="a drive that cannot be heard cannot be trusted: both quick-stopped")
 DRIVE_FAULT = Safe(("drives_not_enabled",), 2 * CYCLE, latched=True, why="a drive's own fault")
 GRIP_LOST = Safe(("grip_lost", "no_hand", "hand_below_torso"), 0.3,
                  why="the hand off the handle (and the handle falling): no command from it")
 
-LINE_LOST = ("serial.unplug", "serial.baud", "mti.reset", "encoders.reset")  # its stream stops
+LINE_LOST = ("serial.unplug", "serial.baud", "mti.reset")  # its stream stops
 
 
 def stream_lost(device: str) -> Safe:
@@ -58,7 +62,7 @@ def stream_lost(device: str) -> Safe:
 
 # by kind (those that stop a stream: by the device's stream, stream_lost)
 SAFE: dict[str, Safe] = {
-    "kinect.unplug": KINECT_LOST, "kinect.occlusion": KINECT_LOST,
+    "kinect.unplug": KINECT_LOST, "kinect.occlusion": KINECT_LOST, "encoders.reset": BOARD_RESET,
     "grip.release": GRIP_LOST,
     # past the arm's reach the user lets go for good (pybullet_world's user): motion stays forbidden
     "grip.push": Safe(GRIP_LOST.holds, GRIP_LOST.within, latched=True, why=GRIP_LOST.why),
