@@ -50,6 +50,7 @@ from core.readers import (
     mti_reader,
     stargazer_reader,
 )
+from core.skeleton_coast import SkeletonCoast
 from core.telemetry import BODY, CYCLE, EVENT, Telemetry
 from core.timebase import MASTER, TimeBase
 from core.upper_body import UpperBody
@@ -103,6 +104,7 @@ class CoreApp:
         self.pending: list[tuple[float, int, int, str, Any]] = []
         self._seq = itertools.count()
         self.latest = Latest()
+        self.coast = SkeletonCoast(config.timing.skeleton_coast)  # the user carried on the hand while lost
         self.measured = Measured()
         self.t = 0.0  # core time of the latest cycle (or the newest master sample before the first)
         self.stalled = False
@@ -341,12 +343,17 @@ class CoreApp:
                 lt.fix = s
                 self.nav.add_fix(t, s)
 
-    def _skeleton(self, t: float) -> Skeleton | None:
+    def _skeleton(self, t: float, hand: Any) -> tuple[Skeleton | None, bool]:
+        """The skeleton the cycle uses, and whether it is carried on the hand (core.skeleton_coast)."""
         b = self.latest.body
+        hand_now = None if hand is None else _vec(hand)
         if b is None or not b.tracked or t - self.latest.body_t > SKELETON_MAX_AGE:
-            return None
+            carried = self.coast.carried(t, hand_now)
+            return carried, carried is not None
         assert b.left_shoulder is not None and b.right_shoulder is not None and b.torso is not None
-        return Skeleton(_vec(b.left_shoulder), _vec(b.right_shoulder), _vec(b.torso))
+        skel = Skeleton(_vec(b.left_shoulder), _vec(b.right_shoulder), _vec(b.torso))
+        self.coast.seen(self.latest.body_t, skel, hand_now)
+        return skel, False
 
     @property
     def nav(self) -> Navigation:
@@ -374,7 +381,7 @@ class CoreApp:
         self._release(t)
         est = self.fusion.estimate()
         hand = est.position if est is not None else None
-        skel = self._skeleton(t)
+        skel, carried = self._skeleton(t, hand)
         trims_ok = [self.rules.press_trim(hand, skel) for _ in range(self.latest.trims)]
         self.latest.trims = 0
         out = self.rules.compute(hand, skel)
@@ -387,16 +394,18 @@ class CoreApp:
             self.nav.halt()
         cpu = time.thread_time() - cpu0
         self.measured.record(cpu)
-        snap = self._snapshot(hand, skel, out, cmd, status, trims_ok, cpu)
+        snap = self._snapshot(hand, skel, carried, out, cmd, status, trims_ok, cpu)
         self.telemetry.publish(CYCLE, t, cycle_message(snap))
 
-    def _snapshot(self, hand: Any, skel: Skeleton | None, out: Output, cmd: Command, status: DriveStatus,
+    def _snapshot(self, hand: Any, skel: Skeleton | None, carried: bool, out: Output, cmd: Command,
+                  status: DriveStatus,
                   trims: list[bool], cpu: float) -> CycleSnapshot:
         """The cycle's telemetry's view of the app (core.app_report)."""
         ekf, lt = self.fusion.ekf, self.latest
         speeds = self.drives.geometry.wheel_speeds(cmd.v, cmd.omega) if self.drives else (0.0, 0.0)
         return CycleSnapshot(
-            k=self.measured.cycles - 1, hand=hand, skeleton=skel, out=out, cmd=cmd, status=status,
+            k=self.measured.cycles - 1, hand=hand, skeleton=skel, skeleton_carried=carried, out=out, cmd=cmd,
+            status=status,
             trims=trims, cpu=cpu, ekf_x=ekf.x, ekf_p_diag=ekf.P.diagonal(), health=self.fusion.health,
             started=self.rules.started, wheel_speeds=speeds, body=lt.body, body_t=lt.body_t, fix=lt.fix,
             scan=lt.scan, incomplete_linkage=lt.incomplete_linkage, streams=self.streams,

@@ -45,6 +45,7 @@ class Timing:
     master_timeout: float  # s of wall clock without a sample from the master itself (a port timeout)
     max_backlog: float  # s the next cycle may lag the master's newest sample before cycles are skipped
     stream_wait: float  # s of master time past T_k after which a late stream no longer holds cycle k back
+    skeleton_coast: float  # s a lost skeleton is carried on the hand (core.skeleton_coast); 0: not at all
     startup_timeout: float  # s of wall clock to wait for the encoder board's first sample
 
 
@@ -126,6 +127,8 @@ def load(path: str | Path) -> CoreConfig:
                     # s: more than a lockstep rig's cycle_lag (0.04 s; hil/data/rig.toml), so that a stream is
                     # late only when it is silent, and less than max_backlog, which would skip the cycle first
                     s.number("stream_wait", 0.06, min=0.005, max=10.0),
+                    # s: 0 is the paper's core, which stops whenever the Kinect loses the user
+                    s.number("skeleton_coast", 2.0, min=0.0, max=10.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
     if timing.stream_wait >= timing.max_backlog:
         raise s.error("stream_wait", f"{timing.stream_wait} s must be less than timing.max_backlog "

@@ -90,6 +90,7 @@ class CycleSnapshot:
     k: int
     hand: Any  # the hand's position, or None
     skeleton: Skeleton | None  # the skeleton the cycle used
+    skeleton_carried: bool  # it was the last one the Kinect gave, carried on the hand (core.skeleton_coast)
     out: Output
     cmd: Command
     status: DriveStatus
@@ -120,7 +121,8 @@ def cycle_message(s: CycleSnapshot) -> dict[str, Any]:
         "hand": None if s.hand is None else {"position": s.hand, "mode": s.health.mode},
         "ekf": {"x": s.ekf_x, "P_diag": s.ekf_p_diag, "health": dataclasses.asdict(s.health)},
         "skeleton": None if body is None else {**body_message(body, s.body_t),
-                                               "used": s.skeleton is not None},
+                                               "used": s.skeleton is not None,
+                                               "carried": s.skeleton_carried},
         "geometry": None if g is None else {"d_sh": g.d_sh, "theta_e": g.theta_e, "theta_h": g.theta_h,
                                             "theta_v": g.theta_v},
         "outputs": {"o_s": out.o_s, "o_t": out.o_t, "o_d": out.o_d, "reason": out.reason.value,

@@ -34,6 +34,8 @@ def core_config(rig: Rig) -> dict[str, Any]:
         # devices', decides how long the wall clock sees the master silent
         cfg["timing"] = {"startup_timeout": spec.core_startup_timeout,
                          "master_timeout": max(10.0, spec.core_timeout)}
+    if spec.skeleton_coast is not None:
+        cfg.setdefault("timing", {})["skeleton_coast"] = spec.skeleton_coast
     if rig.telemetry is not None:
         cfg["telemetry"] = {"socket": str(rig.telemetry.path)}
     cfg["navigation"] = navigation_table(rig.scenario)

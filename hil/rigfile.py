@@ -38,6 +38,8 @@ class RigSpec:
     core: bool  # start the core's production entry point as its own process on the rig
     core_startup_timeout: float
     core_start_at: float  # world time at which the core's process starts (the devices power on at 0)
+    # the core's timing.skeleton_coast (None: its own default); 0 is the paper's core (docs/safety.md)
+    skeleton_coast: float | None
     out: Path
     chunk_size: int
     faults: tuple[Fault, ...] = ()  # the rig file's [[faults]], then the command line's --fault
@@ -100,6 +102,8 @@ def load(path: str | Path = DEFAULT_PATH, *, seed: int | None = None, duration: 
         core_startup_timeout=core_sec.number("startup_timeout", 120.0, min=1.0, max=600.0),
         # s of world time the devices run before the core starts (the world is stepped until then)
         core_start_at=core_sec.number("start_at", 1.0, min=0.0, max=60.0),
+        skeleton_coast=core_sec.number("skeleton_coast", min=0.0, max=10.0) if core_sec.has("skeleton_coast")
+        else None,
         out=Path(file_out if out is None else out),
         chunk_size=rec.integer("chunk_size", CHUNK_SIZE, min=1024, max=64 << 20),  # bytes: in memory
         faults=(*(from_section(f, KINDS) for f in (top.tables("faults") if top.has("faults") else [])),
