@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from conftest import lead_hil, project_env
 from core import description
 from hil import rigfile
-from hil.scenarios import SCENARIOS, paper_test_3
+from hil.scenarios import SCENARIOS, evaluations, paper_test_3
 from pybullet_world.policy import GoalSeekingPolicy, UserObservation
 from pybullet_world.traits import Traits
 
@@ -24,7 +24,7 @@ def test_it_is_registered_as_the_papers_third_test() -> None:
     s = SCENARIOS["paper-test-3"]
     assert s is paper_test_3.SCENARIO
     assert (s.mode, s.waypoints, s.laps) == ("lead", ((1, 1.5), (1, 4.5), (4, 4.5), (4, 1.5)), 2)
-    assert s.duration is not None and s.duration >= 120 + 80 and s.evaluate is None
+    assert s.duration is not None and s.duration >= 120 + 80 and s.evaluate is evaluations.paper_test_3
 
 
 def test_the_seeded_user_goes_round_twice_faster_on_the_second_lap() -> None:
