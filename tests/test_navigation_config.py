@@ -15,7 +15,7 @@ from firmware_emulators.cia402 import EDS_PATH
 from hil.core_config import navigation_table, to_toml
 from hil.recording.reader import Recording
 from hil.replay import replay_scenario
-from hil.scenarios import SCENARIOS, paper_test_2
+from hil.scenarios import SCENARIOS, evaluations, paper_test_2
 
 EXAMPLE = (ROOT / "core" / "data" / "core.example.toml").read_text().replace("/opt/lead/lead_drive.eds",
                                                                            str(EDS_PATH))
@@ -86,7 +86,7 @@ def test_the_descriptions_navigation_tables_are_checked_with_the_configuration(
 
 def test_the_rig_writes_the_scenarios_navigation(tmp_path: Path) -> None:
     scenario = SCENARIOS["paper-test-2"]
-    assert scenario is paper_test_2.SCENARIO and scenario.evaluate is None
+    assert scenario is paper_test_2.SCENARIO and scenario.evaluate is evaluations.paper_test_2
     table = to_toml({"navigation": navigation_table(scenario)})
     cfg = app_config.load(config(tmp_path, table))
     assert cfg.mode == "waypoints" and cfg.course is not None

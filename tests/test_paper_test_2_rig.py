@@ -36,7 +36,8 @@ def truth_track(mcap: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def test_paper_test_2_drives_its_first_leg_on_the_rig(tmp_path: Path) -> None:
     argv = lead_hil("run", "paper-test-2", "--duration", str(FIRST_LEG), "--out", str(tmp_path))
     done = subprocess.run(argv, capture_output=True, text=True, timeout=900, env=project_env())
-    assert done.returncode == 0, done.stdout + done.stderr
+    # one leg of the two laps: the run is sound, its verdict (the whole course) fails
+    assert done.returncode == 0 or (done.returncode == 1 and "failed its verdict" in done.stderr), done.stderr
     mcap = tmp_path / "paper-test-2-seed0.mcap"
     rec = reader.read(mcap)
     assert rec.metadata["run"]["mode"] == "waypoints" and rec.metadata["run"]["laps"] == "2"

@@ -66,7 +66,8 @@ def _messages(path: Path, topics: list[str]) -> dict[str, list[dict[str, object]
 def test_the_robot_leads_the_user_up_the_first_leg(tmp_path: Path) -> None:
     argv = lead_hil("run", "paper-test-3", "--seed", "3", "--duration", "14", "--out", str(tmp_path))
     done = subprocess.run(argv, capture_output=True, text=True, timeout=900, env=project_env())
-    assert done.returncode == 0, done.stderr + done.stdout
+    # the first leg of the two laps: the run is sound, its verdict (the whole course) fails
+    assert done.returncode == 0 or (done.returncode == 1 and "failed its verdict" in done.stderr), done.stderr
     got = _messages(tmp_path / "paper-test-3-seed3.mcap", ["/truth/scene", "/truth/user", "/truth/state"])
     (scene,) = got["/truth/scene"]
     assert scene["user"] == json.loads(json.dumps(Traits.draw(3, description.load().user).record()))

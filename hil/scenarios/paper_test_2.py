@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from hil.rig import Scenario
 from hil.rigfile import RigSpec
+from hil.scenarios import evaluations
 from pybullet_world.policy import ScriptedPolicy, UserPolicy
 
 WAYPOINTS = ((1.0, 1.5), (1.0, 4.5), (4.0, 4.5), (4.0, 1.5))  # m, the lab's frame (the landmark map's)
@@ -25,4 +26,4 @@ def drive_command(t: float) -> tuple[float, float]:
 
 
 SCENARIO = Scenario("paper-test-2", policy, drive_command, mode="waypoints", waypoints=WAYPOINTS, laps=LAPS,
-                    duration=DURATION)
+                    duration=DURATION, evaluate=evaluations.paper_test_2)
