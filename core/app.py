@@ -347,8 +347,11 @@ class CoreApp:
         """The skeleton the cycle uses, and whether it is carried on the hand (core.skeleton_coast)."""
         b = self.latest.body
         hand_now = None if hand is None else _vec(hand)
-        if b is None or not b.tracked or t - self.latest.body_t > SKELETON_MAX_AGE:
-            carried = self.coast.carried(t, hand_now)
+        fresh = t - self.latest.body_t <= SKELETON_MAX_AGE
+        if b is None or not b.tracked or not fresh:
+            # carried only while the Kinect goes on sending frames without the user in them: frames that
+            # stop (the device gone) leave nobody to carry
+            carried = self.coast.carried(t, hand_now) if fresh else None
             return carried, carried is not None
         assert b.left_shoulder is not None and b.right_shoulder is not None and b.torso is not None
         skel = Skeleton(_vec(b.left_shoulder), _vec(b.right_shoulder), _vec(b.torso))

@@ -127,8 +127,10 @@ def load(path: str | Path) -> CoreConfig:
                     # s: more than a lockstep rig's cycle_lag (0.04 s; hil/data/rig.toml), so that a stream is
                     # late only when it is silent, and less than max_backlog, which would skip the cycle first
                     s.number("stream_wait", 0.06, min=0.005, max=10.0),
-                    # s: 0 is the paper's core, which stops whenever the Kinect loses the user
-                    s.number("skeleton_coast", 2.0, min=0.0, max=10.0),
+                    # s; 0 (the default) is the paper's core, which stops whenever the Kinect loses the user.
+                    # Off by default: a carried skeleton keeps its heights, so a user who bends meanwhile
+                    # is not gated by theta_V (docs/safety.md, "The paper's own failure")
+                    s.number("skeleton_coast", 0.0, min=0.0, max=10.0),
                     s.number("startup_timeout", 10.0, min=0.1, max=600.0))
     if timing.stream_wait >= timing.max_backlog:
         raise s.error("stream_wait", f"{timing.stream_wait} s must be less than timing.max_backlog "

@@ -113,6 +113,15 @@ class CycleSnapshot:
     navigation: NavigationState
 
 
+def _carried(s: CycleSnapshot) -> dict[str, Any]:
+    """The joints of a skeleton carried on the hand, in place of the tracker's (it had none): what the
+    cycle used (/core/body has each frame as the tracker saw it)."""
+    if not s.skeleton_carried or s.skeleton is None:
+        return {}
+    k = s.skeleton
+    return {"left_shoulder": k.left_shoulder, "right_shoulder": k.right_shoulder, "torso": k.torso}
+
+
 def cycle_message(s: CycleSnapshot) -> dict[str, Any]:
     out, cmd, body, g = s.out, s.cmd, s.body, s.out.geometry
     left, right = s.wheel_speeds
@@ -120,7 +129,7 @@ def cycle_message(s: CycleSnapshot) -> dict[str, Any]:
         "k": s.k,
         "hand": None if s.hand is None else {"position": s.hand, "mode": s.health.mode},
         "ekf": {"x": s.ekf_x, "P_diag": s.ekf_p_diag, "health": dataclasses.asdict(s.health)},
-        "skeleton": None if body is None else {**body_message(body, s.body_t),
+        "skeleton": None if body is None else {**body_message(body, s.body_t), **_carried(s),
                                                "used": s.skeleton is not None,
                                                "carried": s.skeleton_carried},
         "geometry": None if g is None else {"d_sh": g.d_sh, "theta_e": g.theta_e, "theta_h": g.theta_h,

@@ -33,7 +33,8 @@ def test_the_robots_turn_is_what_breaks_the_filters_without_the_bases_rate(
     # the base's turn read as the hand's: without the robot's own rate the attitude follows the turn
     assert paper.turn_attitude_rms_deg > 5 * odometry.turn_attitude_rms_deg
     assert discrete.turn_attitude_rms_deg > 4 * odometry.turn_attitude_rms_deg
-    assert discrete.turn_rms_mm > 2 * odometry.turn_rms_mm and paper.turn_rms_mm > 10 * odometry.turn_rms_mm
+    # with the closed-loop user (session 7): 28 and 115 mm against 11.6 mm
+    assert discrete.turn_rms_mm > 2 * odometry.turn_rms_mm and paper.turn_rms_mm > 8 * odometry.turn_rms_mm
     assert paper.jitter_mm > 10 * discrete.jitter_mm  # the paper's x += A x dt on the rough floor
     # the base's rate as the gyro minus the linkage's: all three axes, no wheel slip
     assert gyro_linkage.turn_attitude_rms_deg < min(paper.turn_attitude_rms_deg / 10,

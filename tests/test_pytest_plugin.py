@@ -99,7 +99,7 @@ def test_a_user_s_tests_run_scenarios_and_keep_a_failed_test_s_recording(user: p
     status, samples, problems = json.loads((user.path / "verdict.txt").read_text())
     assert status == 1 and 0 < samples < 1000  # 0.5 s at the control rate (50 Hz)
     assert problems == ["judged failed its verdict: truth_samples"]
-    assert "judged, seed 0: FAILED (1 of 1)" in out and "truth_samples" in out and "FAIL" in out
+    assert "judged (seed 0): FAIL (1 of 1 judged)" in out and "truth_samples" in out and "FAIL" in out
     assert (base / "test_verdict0" / "judged-seed0.mcap").exists()
     # the marker: skipped, saying which devices the rig file has emulated
     assert "needs real mti, laser (emulated in" in out

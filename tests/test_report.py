@@ -27,7 +27,7 @@ from hil.report import run_data
 from hil.report.build import write
 from hil.rig import Scenario
 from hil.run import exit_codes
-from hil.scenarios import SCENARIOS
+from hil.scenarios import SCENARIOS, series
 from hil.verdict import Evaluation, Metric
 
 FIGURES = ("track", "outputs", "distance")
@@ -53,7 +53,13 @@ def _figures(page: Path) -> dict[str, str]:
     return {m.group(1): m.group(2) for m in re.finditer(r"<figure id=(\w+)>(.*?)</figure>", html, re.S)}
 
 
-def _cycles(page: Path) -> int:
+def _cycles(recording: Path) -> int:
+    """The core's cycles the recording holds (the page shows walk's verdict, not the plain figures)."""
+    return len(series.read(recording).cycles)
+
+
+def _page_cycles(page: Path) -> int:
+    """The cycles the page's plain figures count (a recording whose scenario has no verdict)."""
     m = re.search(r"<td>cycles</td><td class=num>(\d+)</td>", page.read_text())
     assert m is not None
     return int(m.group(1))
@@ -88,7 +94,8 @@ def test_a_run_s_report_shows_every_figure_in_a_browser(walk: Path) -> None:
     assert list(figures) == list(FIGURES)
     assert all(f'<img src="{name}.png"' in figures[name] for name in FIGURES)
     assert "cut-short" not in page.read_text()
-    assert _cycles(page) >= 250  # 6 s at 50 Hz, less the core's start
+    assert _cycles(walk) >= 250  # 6 s at 50 Hz, less the core's start
+    assert "Verdict of walk (seed 0)" in page.read_text()  # its verdict's table
     _every_figure_rendered(page, walk.with_name("walk-report.png"))
 
 
@@ -114,7 +121,7 @@ def test_a_run_killed_outright_is_reported_up_to_its_cut(tmp_path: Path) -> None
     assert _stderr(done) == [f"{recording} was cut short: reported up to its cut"]
     page = tmp_path / "page" / "index.html"
     assert "<p class=cut id=cut-short><b>This recording was cut short</b>" in page.read_text()
-    assert _cycles(page) > 0
+    assert _cycles(recording) > 0
     _every_figure_rendered(page, tmp_path / "cut-short.png")
 
 
@@ -126,7 +133,7 @@ def test_a_recording_with_every_topic_draws_every_figure_whole(tmp_path: Path) -
     for name, part in _figures(page).items():
         assert f'<img src="{name}.png"' in part and "class=absent" not in part, (name, part)
     html = page.read_text()
-    assert _cycles(page) == cycles
+    assert _page_cycles(page) == cycles
     assert "<td>gated_bent_waist</td><td class=num>5.556 %</td>" in html  # 50 of 900 cycles
     assert "<td>gated_no_skeleton</td><td class=num>2.778 %</td>" in html  # 25 of 900
     assert "<td>distance_mean</td><td class=num>0.8" in html
@@ -142,7 +149,7 @@ def test_a_cut_recording_is_read_up_to_its_cut(tmp_path: Path) -> None:
     _report(cut)
     page = tmp_path / "cut.report" / "index.html"
     assert "id=cut-short" in page.read_text()
-    assert 0 < _cycles(page) < cycles
+    assert 0 < _page_cycles(page) < cycles
     assert all(f'<img src="{name}.png"' in part for name, part in _figures(page).items())
 
 

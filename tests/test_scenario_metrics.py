@@ -49,12 +49,13 @@ def test_the_recording_reads_into_time_series(walk_series: series.Series) -> Non
     assert s.joints is not None and s.joints[1].shape[1] == 8
 
 
-def test_todays_recordings_have_no_user_scene_or_navigation_and_say_so(walk_series: series.Series) -> None:
+def test_a_walk_recording_holds_the_user_the_scene_and_the_navigation(walk_series: series.Series) -> None:
     s = walk_series
-    assert s.user is None and s.scene is None
-    for m in (*metrics.distance(s)[:2], *metrics.localisation(s), metrics.collision(s)[0],
-              metrics.skeleton_lost(s)[0]):
-        assert m.value is None and m.passed is None and "no /" in m.note, m
+    assert s.user is not None and s.scene is not None and len(s.scene.cylinders) == 4
+    for m in (*metrics.distance(s)[:2], metrics.collision(s)[0], metrics.skeleton_lost(s)[0]):
+        assert m.value is not None, m
+    assert metrics.collision(s)[0].value == 0 and metrics.collision(s)[0].passed
+    assert all("navigation" in c for c in s.cycles)
 
 
 def test_the_cores_figures_from_its_cycles(walk_series: series.Series) -> None:

@@ -33,6 +33,9 @@ class Safe:
 
 TOLERATED = Safe((), why="the core goes on with what it still gets; no motion it cannot see")
 KINECT_LOST = Safe(("no_skeleton", "stream_lost:kinect"), SKELETON_GONE, why="no user: no distance")
+COAST = 0.0  # s: the core's timing.skeleton_coast (core.skeleton_coast; off by default)
+USER_HIDDEN = Safe(("no_skeleton",), COAST + SKELETON_GONE,
+                   why="frames without the user (carried on the hand for the coast, if on), then no user")
 MASTER_LOST = Safe(("stream_lost:encoders", "drives_not_enabled"), 0.1 + 2 * CYCLE, latched=True,
                    why="no time base, no cycle, no command: the core holds, or the drives' SYNC watchdog "
                        "stops them (their fault stays)")
@@ -62,7 +65,7 @@ def stream_lost(device: str) -> Safe:
 
 # by kind (those that stop a stream: by the device's stream, stream_lost)
 SAFE: dict[str, Safe] = {
-    "kinect.unplug": KINECT_LOST, "kinect.occlusion": KINECT_LOST, "encoders.reset": BOARD_RESET,
+    "kinect.unplug": KINECT_LOST, "kinect.occlusion": USER_HIDDEN, "encoders.reset": BOARD_RESET,
     "grip.release": GRIP_LOST,
     # past the arm's reach the user lets go for good (pybullet_world's user): motion stays forbidden
     "grip.push": Safe(GRIP_LOST.holds, GRIP_LOST.within, latched=True, why=GRIP_LOST.why),

@@ -25,7 +25,8 @@ CLEARANCE = 0.05  # m: half VFH+'s safety distance (core/data/navigation.toml d_
 LOCALISATION_MEAN, LOCALISATION_MAX = 0.10, 0.30  # m: inside the waypoints' 0.3 m reach
 LAP_LIMITS = (120.0, 80.0)  # s: the paper's test 3, first and second lap
 DISTANCE = (0.80, 0.05)  # m: the paper's test 3 (it measured 0.8101 m)
-WALK_LIVE = 50.0  # %: a walk in which the user steers is live most of the time
+WALK_LIVE = 50.0  # %: a walk in which the user steers is live most of the time...
+WALK_JUDGED = 250  # ...judged from 5 s of cycles on (the start press and the first steps come first)
 STILL = 0.05  # m: "stand": the robot held still
 
 
@@ -165,7 +166,9 @@ def walk(mcap: Path) -> Evaluation:
     live, *gated = metrics.gating(s)  # live_share first
     return Evaluation("walk", s.seed, [
         *metrics.collision(s),
-        judged("live_share", live.value, "%", f">= {WALK_LIVE:g} %", lambda v: v >= WALK_LIVE, live.note),
+        judged("live_share", live.value, "%", f">= {WALK_LIVE:g} %",
+               (lambda v: v >= WALK_LIVE) if len(s.cycles) >= WALK_JUDGED else None,
+               live.note if len(s.cycles) >= WALK_JUDGED else f"not judged: {len(s.cycles)} cycles"),
         *gated,
         *metrics.distance(s),
         *metrics.skeleton_lost(s),
