@@ -42,7 +42,8 @@ def test_paper_test_1_on_the_rig_gives_its_verdict_and_writes_its_csv_and_figure
     assert mcap.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with mcap.with_suffix(".csv").open() as fh:
         rows = list(csv.reader(fh))
-    assert tuple(rows[0]) == COLUMNS and len(rows) - 1 == 400  # one row per cycle: 8 s at 50 Hz
+    # one row per cycle: 8 s at 50 Hz (the last cycle's telemetry can miss the run's end: issue 13)
+    assert tuple(rows[0]) == COLUMNS and 399 <= len(rows) - 1 <= 400
     reasons = {r[-1] for r in rows[1:]}
     assert {"", "not_started", "hand_below_torso"} <= reasons
 

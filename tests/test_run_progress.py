@@ -58,7 +58,9 @@ def test_on_a_terminal_one_line_is_redrawn_with_the_world_time_speed_and_eta(tmp
     os.close(main)
     assert proc.wait(60) == 0, proc.stderr.read() if proc.stderr else ""
     text = out.decode()
-    bars = re.findall(r"\r\[(#*) *\] (\d+\.\d)/2 s of world time, (\d+\.\d\d)x, ETA (\d+ s|\d+:\d\d)", text)
+    # the speed and the ETA once a first stretch has been timed (a fast run's first bar has none)
+    bars = re.findall(r"\r\[(#*) *\] (\d+\.\d)/2 s of world time(?:, (\d+\.\d\d)x, ETA (\d+ s|\d+:\d\d))?",
+                      text)
     assert len(bars) >= 2, text  # redrawn (every 0.25 s of wall time), not a line each
     assert [len(b[0]) for b in bars] == sorted(len(b[0]) for b in bars)  # it only grows
     assert bars[-1][:2] == ("#" * 24, "2.0")
@@ -77,6 +79,8 @@ def test_in_a_log_a_line_per_tenth_of_the_run_counted_from_the_core_s_first_cycl
     # first line said 88 % of 3 s done, and a negative speed followed)
     lines = re.findall(r"^run: +(\d+)% (\d+\.\d)/3 s of world time(?:, (-?\d+\.\d\d)x)?", out, re.M)
     shares = [int(share) for share, _, _ in lines]
-    assert shares and shares[0] <= 50 and shares[-1] == 100 and shares == sorted(set(shares)), out
+    # a line before the end (how many depends on the machine's speed)
+    assert len(shares) >= 2 and shares[-1] == 100 and shares == sorted(set(shares)), out
+    assert all(abs(int(share) - 100 * float(t) / 3) < 5 for share, t, _ in lines), out  # counted from T_0
     assert all(float(speed) > 0 for _, _, speed in lines if speed), out
     assert "\r" not in out
