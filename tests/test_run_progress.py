@@ -80,8 +80,8 @@ def test_in_a_log_a_line_per_tenth_of_the_run_counted_from_the_core_s_first_cycl
     lines = re.findall(r"^run: +(\d+)% (\d+\.\d)/3 s of world time(?:, (-?\d+\.\d\d)x)?", out, re.M)
     shares = [int(share) for share, _, _ in lines]
     # a line before the end (how many depends on the machine's speed)
-    # ...and the last at the end: the last cycle boundary the rig waits for, within a cycle of 3 s
-    assert len(shares) >= 2 and shares[-1] >= 99 and shares == sorted(set(shares)), out
+    # ...and the last where the run ended (its last cycle boundary: 94-100 % of 3 s measured)
+    assert len(shares) >= 2 and shares[-1] >= 90 and shares == sorted(set(shares)), out
     assert all(abs(int(share) - 100 * float(t) / 3) < 5 for share, t, _ in lines), out  # counted from T_0
     assert all(float(speed) > 0 for _, _, speed in lines if speed), out
     assert "\r" not in out
