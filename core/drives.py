@@ -192,7 +192,9 @@ class DifferentialDrives:
         the previous cycle's SYNC (none while stopped by a fault, or before the first SYNC)."""
         if self._answered is None or self.fault is not None:
             return
-        deadline = time.monotonic() + self.feedback_wait  # wall clock: a bound on the bus's answer
+        # wall clock only as a port timeout would: it bounds how long the cycle waits for the bus; what the
+        # cycle decides comes from the TPDO's own SYNC stamp, never from this clock
+        deadline = time.monotonic() + self.feedback_wait
         for c, seen in zip(self.clients, self._answered, strict=True):
             if not c.wait_positions(seen, max(deadline - time.monotonic(), 0.0)):
                 break  # late or lost: the feedback watchdog counts it

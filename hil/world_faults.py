@@ -13,6 +13,7 @@ import numpy as np
 from hil.devices.kinect import NAME as KINECT
 from hil.faults.fault import Fault
 from hil.faults.kind import FaultKind, Param
+from hil.faults.runner import InForce
 from pybullet_world.policy import UserCommand, UserObservation, UserPolicy
 
 USER = "user"
@@ -33,18 +34,12 @@ KINDS = (
 )
 
 
-class UserFaults:
+class UserFaults(InForce):
     """The user's policy, with the grip faults in force: what the user means to do, changed."""
 
     def __init__(self, policy: UserPolicy) -> None:
+        super().__init__()
         self.policy = policy
-        self.active: list[Fault] = []
-
-    def start(self, f: Fault) -> None:
-        self.active.append(f)
-
-    def end(self, f: Fault) -> None:
-        self.active.remove(f)
 
     def command(self, obs: UserObservation) -> UserCommand:
         cmd = self.policy.command(obs)

@@ -221,7 +221,9 @@ class Recording:
         The Recorder writes from its own thread and drops what is still queued when stopped: given the
         number of `frames` the stream delivered, wait (up to `timeout` s) until they are all in the file.
         """
-        deadline = time.monotonic() + timeout  # wall clock only to bound the wait for the library
+        # wall clock only as a timeout: it bounds the wait for the library's writer thread at close; no
+        # sample's time comes from it
+        deadline = time.monotonic() + timeout
         while frames is not None and time.monotonic() < deadline:
             if _frames_in(self.path.read_bytes(), partial=True) >= frames:
                 break

@@ -6,27 +6,21 @@ from __future__ import annotations
 import numpy as np
 
 from hil.faults import serial_line
-from hil.faults.fault import Fault
+from hil.faults.runner import InForce
 
 # what a fault does to one emission, with probability p: the name after the kind's family
 RANDOM = {"noise": serial_line.noise, "loss": serial_line.loss, "drop": serial_line.drop,
           "corrupt": serial_line.corrupt}
 
 
-class LineFaults:
+class LineFaults(InForce):
     """Acts the faults on one device's line, by what they do (the kind's name after its family). Only the
     device-to-host direction is disturbed, except by an unplugged cable, which also swallows what the
     host sends (the device never sees it)."""
 
     def __init__(self, rng: np.random.Generator) -> None:
+        super().__init__()
         self.rng = rng
-        self.active: list[Fault] = []
-
-    def start(self, f: Fault) -> None:
-        self.active.append(f)
-
-    def end(self, f: Fault) -> None:
-        self.active.remove(f)
 
     @property
     def unplugged(self) -> bool:

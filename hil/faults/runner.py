@@ -19,6 +19,19 @@ class Actor(Protocol):
     def end(self, f: Fault) -> None: ...
 
 
+class InForce:
+    """An actor whose faults act while they last: it keeps those in force, in the order they began."""
+
+    def __init__(self) -> None:
+        self.active: list[Fault] = []
+
+    def start(self, f: Fault) -> None:
+        self.active.append(f)
+
+    def end(self, f: Fault) -> None:
+        self.active.remove(f)
+
+
 class JsonRecords(Protocol):
     def json(self, topic: str, t: float, data: Any) -> None: ...
 

@@ -9,25 +9,23 @@ from collections.abc import Callable
 from typing import Generic, TypeVar
 
 from hil.faults.fault import Fault
+from hil.faults.runner import InForce
 
 T = TypeVar("T")
 
 
-class SensorFaults(Generic[T]):
+class SensorFaults(InForce, Generic[T]):
     def __init__(self, transform: Callable[[T, Fault], T],
                  on_event: Callable[[Fault], None] | None = None) -> None:
         """`transform(truth, fault)`: the truth as the sensor reads it under one lasting fault."""
+        super().__init__()
         self.transform, self.on_event = transform, on_event
-        self.active: list[Fault] = []
 
     def start(self, f: Fault) -> None:
         if f.duration > 0:
-            self.active.append(f)
+            super().start(f)
         elif self.on_event is not None:
             self.on_event(f)
-
-    def end(self, f: Fault) -> None:
-        self.active.remove(f)
 
     def wrap(self, truth: Callable[[], T]) -> Callable[[], T]:
         """The truth source the emulator's link reads, with the active faults applied in their order."""
